@@ -1,0 +1,37 @@
+"""mrta-opt: optimisation toolkit for multi-robot task allocation.
+
+The min-sum multiple TSP with travel budgets: m robots leave one depot, serve every site once
+and return, each within its budget; minimise the total travel cost (the paper's Eq. 1).
+
+>>> import mrta_opt
+>>> inst = mrta_opt.load_instance("instances/paper-s0.vrp")  # doctest: +SKIP
+>>> res = mrta_opt.solve(inst, solver="cluster-2opt", seed=0)  # doctest: +SKIP
+>>> res.total_cost, res.status  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from .errors import InputError, InstanceError, SolverError, ValidationError
+from .instance import Instance
+from .io.tsplib import read as load_instance
+from .metrics import Metrics, evaluate
+from .result import Result, Status
+from .solution import Solution, validate
+from .solvers import run as solve
+
+__all__ = [
+    "InputError",
+    "Instance",
+    "InstanceError",
+    "Metrics",
+    "Result",
+    "Solution",
+    "SolverError",
+    "Status",
+    "ValidationError",
+    "evaluate",
+    "load_instance",
+    "solve",
+    "validate",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,245 @@
+"""The problem data: sites, depot, cost matrix, fleet and budgets.
+
+An :class:`Instance` is immutable and index-based: row ``i`` of :attr:`Instance.cost` is the node
+with file id ``node_ids[i]``. Coordinates are optional (an EXPLICIT matrix has none), and a leg's
+geometry is optional too (a grid map keeps the shortest path of each leg in :attr:`paths`); nothing
+downstream assumes straight-line legs except where :meth:`Instance.leg` says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import InstanceError
+
+Budget = float | Sequence[float] | np.ndarray | None
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Instance:
+    """A min-sum multi-robot routing instance.
+
+    Parameters
+    ----------
+    cost
+        ``(n, n)`` travel costs ``c(i, j)`` between nodes, by matrix index. Eq. 1 minimises their
+        sum over the arcs the robots use.
+    node_ids
+        File id of each matrix row (default ``1..n``). Routes are reported in these ids.
+    depot
+        Matrix index of the depot (start and end of every route).
+    n_robots
+        Fleet size ``m >= 1``.
+    budgets
+        Maximum route length per robot: one value for all, one per robot, or ``None`` for
+        unlimited. A route's length is its travel cost plus the service time of its sites.
+    coords
+        ``(n, 2)`` coordinates where the file gives them, else ``None``.
+    service_times
+        Time spent at each node (CVRPLIB ``SERVICE_TIME``); counts against budgets, not cost.
+    speed
+        Robot speed (cost units per second), for time-parameterised checks.
+    allow_idle
+        If false (the default) every robot must serve at least one site.
+    paths
+        Optional geometry of legs, ``{(i, j): (k, 2) array}`` by matrix index, e.g. grid
+        shortest paths. Legs without an entry are straight lines between coordinates.
+    name, edge_weight_type, source
+        Provenance: instance name, the TSPLIB edge-weight type, and the file it came from.
+    """
+
+    cost: np.ndarray
+    node_ids: tuple[int, ...] = ()
+    depot: int = 0
+    n_robots: int = 1
+    budgets: Budget = None
+    coords: np.ndarray | None = None
+    service_times: np.ndarray | None = None
+    speed: float = 1.0
+    allow_idle: bool = False
+    paths: Mapping[tuple[int, int], np.ndarray] | None = field(default=None, repr=False)
+    name: str = "instance"
+    edge_weight_type: str = "EXPLICIT"
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        cost = np.array(self.cost, dtype=float)
+        if cost.ndim != 2 or cost.shape[0] != cost.shape[1] or cost.shape[0] < 2:
+            raise InstanceError(f"cost: need a square matrix of >= 2 nodes, got shape {cost.shape}")
+        n = cost.shape[0]
+        if np.isnan(cost).any() or (cost < 0).any():
+            raise InstanceError("cost: entries must be non-negative numbers")
+        off = ~np.eye(n, dtype=bool)
+        if not np.isfinite(cost[off]).all():
+            i, j = np.argwhere(~np.isfinite(cost) & off)[0]
+            raise InstanceError(f"cost: node {i} cannot reach node {j} (infinite cost)")
+        np.fill_diagonal(cost, 0.0)
+        set_(self, "cost", _readonly(cost))
+
+        ids = tuple(int(v) for v in self.node_ids) if len(self.node_ids) else tuple(range(1, n + 1))
+        if len(ids) != n or len(set(ids)) != n:
+            raise InstanceError(f"node_ids: need {n} distinct ids, got {len(set(ids))}")
+        set_(self, "node_ids", ids)
+        if not 0 <= int(self.depot) < n:
+            raise InstanceError(f"depot: index {self.depot} is outside 0..{n - 1}")
+        set_(self, "depot", int(self.depot))
+
+        if isinstance(self.n_robots, bool) or int(self.n_robots) != self.n_robots:
+            raise InstanceError(f"robots: must be an integer, got {self.n_robots!r}")
+        if int(self.n_robots) < 1:
+            raise InstanceError(f"robots: must be >= 1, got {self.n_robots}")
+        m = int(self.n_robots)
+        set_(self, "n_robots", m)
+        set_(self, "budgets", _readonly(_budget_array(self.budgets, m)))
+
+        if self.coords is not None:
+            coords = np.array(self.coords, dtype=float)
+            if coords.shape != (n, 2) or not np.isfinite(coords).all():
+                raise InstanceError(f"coords: need {n} finite (x, y) pairs, got {coords.shape}")
+            set_(self, "coords", _readonly(coords))
+        service = np.zeros(n) if self.service_times is None else np.array(self.service_times, float)
+        if service.shape != (n,) or (service < 0).any() or not np.isfinite(service).all():
+            raise InstanceError("service_time: need one non-negative value per node")
+        service[self.depot] = 0.0
+        set_(self, "service_times", _readonly(service))
+        if not (np.isfinite(self.speed) and self.speed > 0):
+            raise InstanceError(f"speed: must be > 0, got {self.speed}")
+        set_(self, "speed", float(self.speed))
+        set_(self, "allow_idle", bool(self.allow_idle))
+
+    # -- derived data ---------------------------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes, depot included."""
+        return self.cost.shape[0]
+
+    @cached_property
+    def sites(self) -> np.ndarray:
+        """Matrix indices of the sites (every node but the depot), ascending."""
+        return _readonly(np.delete(np.arange(self.n_nodes), self.depot))
+
+    @property
+    def n_sites(self) -> int:
+        return self.n_nodes - 1
+
+    @cached_property
+    def length(self) -> np.ndarray:
+        """Matrix whose route sums are route lengths as budgets measure them.
+
+        ``length[i, j] = cost[i, j] + (s_i + s_j) / 2``: each site lies on two arcs of its route,
+        so a route's length is its cost plus its sites' service times. Equal to :attr:`cost`
+        when there is no service time.
+        """
+        s = self.service_times
+        if not s.any():
+            return self.cost
+        length = self.cost + (s[:, None] + s[None, :]) / 2
+        np.fill_diagonal(length, 0.0)
+        return _readonly(length)
+
+    @cached_property
+    def symmetric(self) -> bool:
+        return bool(np.allclose(self.cost, self.cost.T, rtol=0, atol=1e-9))
+
+    @cached_property
+    def _index(self) -> dict[int, int]:
+        return {nid: i for i, nid in enumerate(self.node_ids)}
+
+    def index_of(self, node_id: int) -> int:
+        """Matrix index of a file node id."""
+        try:
+            return self._index[int(node_id)]
+        except (KeyError, ValueError, TypeError):
+            raise InstanceError(f"node {node_id!r} is not in instance {self.name}") from None
+
+    @property
+    def has_geometry(self) -> bool:
+        """True when every leg has a geometry (coordinates or stored paths)."""
+        return self.coords is not None
+
+    def leg(self, i: int, j: int) -> np.ndarray | None:
+        """Geometry of the leg from node ``i`` to ``j`` as a ``(k, 2)`` polyline, or ``None``."""
+        if self.paths is not None:
+            path = self.paths.get((i, j))
+            if path is None and (j, i) in self.paths:
+                path = self.paths[(j, i)][::-1]
+            if path is not None:
+                return np.asarray(path, dtype=float)
+        if self.coords is None:
+            return None
+        return self.coords[[i, j]]
+
+    def unreachable_sites(self) -> np.ndarray:
+        """Sites whose out-and-back trip from the depot exceeds every robot's budget.
+
+        Any such site makes the instance provably infeasible.
+        """
+        d = self.depot
+        trip = self.length[d, self.sites] + self.length[self.sites, d]
+        return self.sites[trip > self.budgets.max() * (1 + 1e-9) + 1e-9]
+
+    # -- variants -------------------------------------------------------------------------------
+    def with_fleet(
+        self, robots: int | None = None, budget: Budget = None, allow_idle: bool | None = None
+    ) -> Instance:
+        """A copy with the fleet changed; arguments left ``None`` keep their values.
+
+        A new robot count without a new budget keeps the budget if all robots share one.
+        """
+        budgets = self.budgets
+        if budget is not None:
+            budgets = budget
+        elif robots is not None and robots != self.n_robots:
+            if np.unique(budgets).size != 1:
+                raise InstanceError(
+                    "budget: per-robot budgets need a new budget list for a new robot count"
+                )
+            budgets = float(budgets[0])
+        return dataclasses.replace(
+            self,
+            n_robots=self.n_robots if robots is None else robots,
+            budgets=budgets,
+            allow_idle=self.allow_idle if allow_idle is None else allow_idle,
+        )
+
+    def route_cost(self, route: Sequence[int]) -> float:
+        """Cost of a closed route from and to the depot through the given matrix indices."""
+        if len(route) == 0:
+            return 0.0
+        tour = np.concatenate(([self.depot], np.asarray(route, dtype=int), [self.depot]))
+        return float(self.cost[tour[:-1], tour[1:]].sum())
+
+    def route_length(self, route: Sequence[int]) -> float:
+        """Length of a closed route as budgets measure it (cost plus service times)."""
+        return self.route_cost(route) + float(
+            self.service_times[np.asarray(route, dtype=int)].sum()
+        )
+
+
+def _budget_array(budget: Budget, m: int) -> np.ndarray:
+    if budget is None:
+        return np.full(m, np.inf)
+    try:
+        arr = np.array(budget, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InstanceError(
+            f"budget: must be a number or one number per robot, got {budget!r}"
+        ) from None
+    if arr.size == 1:
+        arr = np.full(m, arr[0])
+    if arr.size != m:
+        raise InstanceError(f"budget: got {arr.size} values for {m} robots")
+    if np.isnan(arr).any() or (arr < 0).any():
+        raise InstanceError(f"budget: must be >= 0, got {budget!r}")
+    return arr

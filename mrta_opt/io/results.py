@@ -1,0 +1,92 @@
+"""Writing results: the JSON record and the CVRPLIB ``.sol`` format."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ..instance import Instance
+from ..result import Result
+
+#: The keys of the JSON record, in order.
+JSON_KEYS = (
+    "instance",
+    "solver",
+    "seed",
+    "n_robots",
+    "budgets",
+    "status",
+    "routes",
+    "route_costs",
+    "total_cost",
+    "makespan",
+    "load_balance",
+    "crossings",
+    "runtime_s",
+    "lower_bound",
+    "gap",
+)
+
+
+def _num(x: float | None) -> float | None:
+    """JSON has no infinity: unlimited budgets and missing figures become ``null``."""
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def to_record(instance: Instance, result: Result) -> dict[str, Any]:
+    """The result as a plain dict with exactly :data:`JSON_KEYS`."""
+    sol, mt = result.solution, result.metrics
+    record = {
+        "instance": instance.name,
+        "solver": result.solver,
+        "seed": result.seed,
+        "n_robots": instance.n_robots,
+        "budgets": [_num(b) for b in instance.budgets],
+        "status": result.status.value,
+        "routes": None if sol is None else [list(r) for r in sol.routes],
+        "route_costs": None if mt is None else list(mt.route_costs),
+        "total_cost": None if mt is None else mt.total_cost,
+        "makespan": None if mt is None else mt.makespan,
+        "load_balance": None if mt is None else mt.load_balance,
+        "crossings": None if mt is None else mt.crossings,
+        "runtime_s": result.runtime_s,
+        "lower_bound": _num(result.lower_bound),
+        "gap": _num(result.gap),
+    }
+    assert tuple(record) == JSON_KEYS
+    return record
+
+
+def write_json(instance: Instance, result: Result, path: str | Path) -> None:
+    _write(path, json.dumps(to_record(instance, result), indent=2) + "\n")
+
+
+def sol_text(instance: Instance, result: Result) -> str:
+    """CVRPLIB solution text: ``Route #k: c1 c2 ...`` per non-empty route, then ``Cost X``.
+
+    Clients are numbered as CVRPLIB does, counting from the depot as 0 in file order (so with
+    ids 1..n and depot 1, a client's number is its id - 1).
+    """
+    if result.solution is None:
+        raise InputError(f"sol: {result.solver} found no solution to write ({result.status.value})")
+    number = {i: k for k, i in enumerate([instance.depot, *instance.sites.tolist()])}
+    lines = []
+    routes = [r for r in result.solution.index_routes(instance) if r]
+    for k, route in enumerate(routes, start=1):
+        lines.append(f"Route #{k}: " + " ".join(str(number[i]) for i in route))
+    lines.append(f"Cost {result.solution.total_cost:.10g}")
+    return "\n".join(lines) + "\n"
+
+
+def write_sol(instance: Instance, result: Result, path: str | Path) -> None:
+    _write(path, sol_text(instance, result))
+
+
+def _write(path: str | Path, text: str) -> None:
+    try:
+        Path(path).write_text(text)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write: {exc.strerror}") from None

@@ -1,0 +1,709 @@
+"""TSPLIB / CVRPLIB files: read instances and tours, write instances.
+
+Distances follow TSPLIB95 exactly (see ``shared/reference/TSPLIB-NOTES.md``):
+
+* ``EUC_2D`` is ``nint(sqrt(dx² + dy²))`` with ``nint(x) = floor(x + 0.5)`` (round half *up*;
+  numpy's round-half-to-even gives 2 where TSPLIB gives 3 for 2.5);
+* ``CEIL_2D``, ``FLOOR_2D``, ``ATT``, ``MAN_2D``, ``MAX_2D`` as in TSPLIB95;
+* ``GEO`` truncates the degrees (the document's ``nint`` there is a known erratum) and uses
+  ``PI = 3.141592`` and ``RRR = 6378.388``;
+* ``EXACT_2D`` (an LKH-3 extension) is the unrounded float ``sqrt(dx² + dy²)``.
+
+CVRPLIB's ``VEHICLES``, ``DISTANCE`` and ``SERVICE_TIME`` become the fleet size, the budget of
+every robot and the service time of every site. ``CAPACITY`` and ``DEMAND_SECTION`` are read and
+ignored: tasks are homogeneous here, so a ``.vrp`` file is read as a budgeted min-sum mTSP.
+
+vrplib splits a file into specification lines and sections; the rows of each section are parsed
+here, keeping the node ids as they appear in the file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from vrplib.parse.parse_utils import text2lines
+from vrplib.parse.parse_vrplib import group_specifications_and_sections, parse_specification
+
+from ..errors import InstanceError
+from ..instance import Budget, Instance
+
+__all__ = [
+    "COORD_TYPES",
+    "EXPLICIT_FORMATS",
+    "distance_matrix",
+    "explicit_matrix",
+    "read",
+    "read_tour",
+    "write",
+]
+
+PathLike = str | os.PathLike[str]
+
+KEYWORDS = frozenset(
+    {
+        "NAME",
+        "TYPE",
+        "COMMENT",
+        "DIMENSION",
+        "CAPACITY",
+        "EDGE_WEIGHT_TYPE",
+        "EDGE_WEIGHT_FORMAT",
+        "EDGE_DATA_FORMAT",
+        "NODE_COORD_TYPE",
+        "DISPLAY_DATA_TYPE",
+        "DISTANCE",
+        "SERVICE_TIME",
+        "VEHICLES",
+    }
+)
+SECTIONS = frozenset(
+    {
+        "NODE_COORD_SECTION",
+        "DEPOT_SECTION",
+        "DEMAND_SECTION",
+        "EDGE_WEIGHT_SECTION",
+        "DISPLAY_DATA_SECTION",
+    }
+)
+TOUR_KEYWORDS = frozenset({"NAME", "TYPE", "COMMENT", "DIMENSION"})
+
+_PI = 3.141592  # TSPLIB95's value, not math.pi: the published GEO optima depend on it
+_RRR = 6378.388
+
+
+# -- distances ----------------------------------------------------------------------------------
+def _nint(x: np.ndarray) -> np.ndarray:
+    # TSPLIB's (int)(x + 0.5) for x >= 0; np.round would round half to even.
+    return np.floor(x + 0.5)
+
+
+def _deltas(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return (
+        coords[:, None, 0] - coords[None, :, 0],
+        coords[:, None, 1] - coords[None, :, 1],
+    )
+
+
+def _euclid(coords: np.ndarray) -> np.ndarray:
+    dx, dy = _deltas(coords)
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def _att(coords: np.ndarray) -> np.ndarray:
+    dx, dy = _deltas(coords)
+    r = np.sqrt((dx * dx + dy * dy) / 10.0)
+    t = _nint(r)
+    return np.where(t < r, t + 1.0, t)
+
+
+def _geo_radians(x: np.ndarray) -> np.ndarray:
+    deg = np.trunc(x)  # (int) x in C: truncation toward zero
+    minutes = x - deg
+    return _PI * (deg + 5.0 * minutes / 3.0) / 180.0
+
+
+def _geo(coords: np.ndarray) -> np.ndarray:
+    lat = _geo_radians(coords[:, 0])
+    lon = _geo_radians(coords[:, 1])
+    q1 = np.cos(lon[:, None] - lon[None, :])
+    q2 = np.cos(lat[:, None] - lat[None, :])
+    q3 = np.cos(lat[:, None] + lat[None, :])
+    # Clipping only guards acos against rounding just outside [-1, 1] (C would give NaN).
+    arc = np.arccos(np.clip(0.5 * ((1.0 + q1) * q2 - (1.0 - q1) * q3), -1.0, 1.0))
+    return np.trunc(_RRR * arc + 1.0)
+
+
+def _manhattan(coords: np.ndarray) -> np.ndarray:
+    dx, dy = _deltas(coords)
+    return _nint(np.abs(dx) + np.abs(dy))
+
+
+def _maximum(coords: np.ndarray) -> np.ndarray:
+    dx, dy = _deltas(coords)
+    return np.maximum(_nint(np.abs(dx)), _nint(np.abs(dy)))
+
+
+COORD_TYPES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "EUC_2D": lambda c: _nint(_euclid(c)),
+    "CEIL_2D": lambda c: np.ceil(_euclid(c)),
+    "FLOOR_2D": lambda c: np.floor(_euclid(c)),
+    "EXACT_2D": _euclid,
+    "ATT": _att,
+    "GEO": _geo,
+    "MAN_2D": _manhattan,
+    "MAX_2D": _maximum,
+}
+"""Coordinate-based ``EDGE_WEIGHT_TYPE`` values and their distance functions."""
+
+
+def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
+    """The ``(n, n)`` TSPLIB distance matrix of 2-D coordinates.
+
+    Parameters
+    ----------
+    coords
+        ``(n, 2)`` coordinates, in file order (for ``GEO``: latitude, longitude as DDD.MM).
+    edge_weight_type
+        One of :data:`COORD_TYPES`.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 matrix with a zero diagonal.
+    """
+    try:
+        func = COORD_TYPES[edge_weight_type]
+    except KeyError:
+        known = ", ".join(COORD_TYPES)
+        raise InstanceError(
+            f"EDGE_WEIGHT_TYPE: unknown coordinate type {edge_weight_type!r} (known: {known})"
+        ) from None
+    coords = np.asarray(coords, dtype=np.float64)
+    if coords.ndim != 2 or coords.shape[1] != 2:
+        raise InstanceError(f"coords: need (n, 2) coordinates, got shape {coords.shape}")
+    dist = np.array(func(coords), dtype=np.float64)
+    np.fill_diagonal(dist, 0.0)
+    return dist
+
+
+def _triangle(n: int, upper: bool, diag: bool, by_col: bool) -> tuple[np.ndarray, np.ndarray]:
+    # Reading a triangle column by column is reading the opposite triangle row by row, transposed.
+    offset = 0 if diag else 1
+    if upper != by_col:
+        rows, cols = np.triu_indices(n, offset)
+    else:
+        rows, cols = np.tril_indices(n, -offset)
+    return (cols, rows) if by_col else (rows, cols)
+
+
+EXPLICIT_FORMATS: dict[str, tuple[bool, bool, bool] | None] = {
+    "FULL_MATRIX": None,
+    # name: (upper triangle, with diagonal, column by column)
+    "UPPER_ROW": (True, False, False),
+    "LOWER_ROW": (False, False, False),
+    "UPPER_DIAG_ROW": (True, True, False),
+    "LOWER_DIAG_ROW": (False, True, False),
+    "UPPER_COL": (True, False, True),
+    "LOWER_COL": (False, False, True),
+    "UPPER_DIAG_COL": (True, True, True),
+    "LOWER_DIAG_COL": (False, True, True),
+}
+"""``EDGE_WEIGHT_FORMAT`` values of explicit matrices."""
+
+
+def explicit_matrix(values: np.ndarray, n: int, edge_weight_format: str) -> np.ndarray:
+    """The ``(n, n)`` matrix of an ``EDGE_WEIGHT_SECTION``.
+
+    Parameters
+    ----------
+    values
+        The section's numbers as one stream, in file order (line breaks carry no meaning).
+    n
+        The ``DIMENSION``.
+    edge_weight_format
+        One of :data:`EXPLICIT_FORMATS`. Triangular formats give a symmetric matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 matrix. Diagonal entries are kept as given (``FULL_MATRIX`` and ``*_DIAG_*``);
+        :class:`~mrta_opt.instance.Instance` zeroes them.
+    """
+    if edge_weight_format not in EXPLICIT_FORMATS:
+        known = ", ".join(EXPLICIT_FORMATS)
+        raise InstanceError(
+            f"EDGE_WEIGHT_FORMAT: unknown format {edge_weight_format!r} (known: {known})"
+        )
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    shape = EXPLICIT_FORMATS[edge_weight_format]
+    if shape is None:
+        expected = n * n
+    else:
+        expected = n * (n + 1) // 2 if shape[1] else n * (n - 1) // 2
+    if values.size != expected:
+        raise InstanceError(
+            f"EDGE_WEIGHT_SECTION: {edge_weight_format} with DIMENSION {n} needs {expected} "
+            f"values, got {values.size}"
+        )
+    if shape is None:
+        return values.reshape(n, n).copy()
+    rows, cols = _triangle(n, *shape)
+    matrix = np.zeros((n, n))
+    matrix[rows, cols] = values
+    matrix[cols, rows] = values
+    return matrix
+
+
+# -- reading ------------------------------------------------------------------------------------
+def _read_lines(path: PathLike) -> list[str]:
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise InstanceError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise InstanceError(f"{path}: is a directory, not an instance file") from None
+    except OSError as exc:
+        raise InstanceError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if b"\x00" in data:
+        raise InstanceError(f"{path}: binary file, not TSPLIB text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InstanceError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    return text2lines(text)
+
+
+def _structure(
+    path: PathLike, lines: list[str]
+) -> tuple[dict[str, str], dict[str, list[list[str]]]]:
+    """Specifications ``{KEYWORD: raw value}`` and sections ``{NAME_SECTION: token rows}``."""
+    # vrplib stops at any line *containing* EOF and opens a section at any line containing
+    # _SECTION; refuse such lines rather than silently lose the rest of the file.
+    for line in lines:
+        if line == "EOF":
+            break
+        key, colon, value = line.partition(":")
+        if colon and "_SECTION" not in key:
+            for marker in ("EOF", "_SECTION"):
+                if marker in line:
+                    raise InstanceError(
+                        f"{path}: {key.strip().upper()}: {value.strip()!r} contains "
+                        f"{marker!r}, which marks the file structure"
+                    )
+        elif "EOF" in line:
+            raise InstanceError(f"{path}: {line!r}: 'EOF' must stand on a line of its own")
+    try:
+        spec_lines, section_lines = group_specifications_and_sections(lines)
+    except ValueError:
+        raise InstanceError(
+            f"{path}: {_late_specification(lines)}: specification after a section "
+            "(all 'KEYWORD : value' lines must come first)"
+        ) from None
+    except RuntimeError:
+        raise InstanceError(
+            f"{path}: {_stray_line(lines)!r}: neither a 'KEYWORD : value' line nor in a section"
+        ) from None
+    except Exception as exc:  # vrplib gives no guarantee about what else it raises
+        raise InstanceError(f"{path}: file structure: {exc}") from None
+
+    specs: dict[str, str] = {}
+    for line in spec_lines:
+        try:
+            key, _ = parse_specification(line)
+        except Exception as exc:
+            raise InstanceError(f"{path}: {line!r}: cannot parse specification: {exc}") from None
+        key = key.upper()
+        if key in specs:
+            raise InstanceError(f"{path}: {key}: given twice")
+        specs[key] = line.partition(":")[2].strip()
+
+    sections: dict[str, list[list[str]]] = {}
+    for block in section_lines:
+        name = block[0].strip(" :").upper()
+        if name in sections:
+            raise InstanceError(f"{path}: {name}: given twice")
+        sections[name] = [row.split() for row in block[1:]]
+    return specs, sections
+
+
+def _late_specification(lines: list[str]) -> str:
+    in_section = False
+    for line in lines:
+        if "_SECTION" in line:
+            in_section = True
+        elif in_section and ":" in line:
+            return line.partition(":")[0].strip().upper()
+    return "file structure"
+
+
+def _stray_line(lines: list[str]) -> str:
+    for line in lines:
+        if "_SECTION" in line:
+            break
+        if ":" not in line:
+            return line
+    return "file structure"
+
+
+def _parse_int(path: PathLike, field: str, raw: str) -> int:
+    try:
+        return int(raw)
+    except ValueError:
+        raise InstanceError(f"{path}: {field}: {raw!r} is not an integer") from None
+
+
+def _parse_float(path: PathLike, field: str, raw: str) -> float:
+    try:
+        return float(raw)
+    except ValueError:
+        raise InstanceError(f"{path}: {field}: {raw!r} is not a number") from None
+
+
+def _node_rows(
+    path: PathLike, section: str, rows: list[list[str]], n: int
+) -> tuple[tuple[int, ...], np.ndarray]:
+    """Node ids and ``(n, 2)`` coordinates of a NODE_COORD or DISPLAY_DATA section."""
+    if len(rows) != n:
+        raise InstanceError(f"{path}: DIMENSION: {n} declared but {section} has {len(rows)} nodes")
+    ids: list[int] = []
+    coords = np.empty((n, 2))
+    seen: set[int] = set()
+    for k, row in enumerate(rows):
+        try:
+            node = int(row[0])
+        except ValueError:
+            raise InstanceError(
+                f"{path}: {section}: node id {row[0]!r} is not an integer"
+            ) from None
+        if node in seen:
+            raise InstanceError(f"{path}: {section}: node id {node} appears twice")
+        seen.add(node)
+        if len(row) != 3:
+            raise InstanceError(
+                f"{path}: {section}: node {node}: expected 'id x y', got {len(row) - 1} "
+                "coordinates (only 2-D coordinates are supported)"
+            )
+        for axis, token in enumerate(row[1:]):
+            try:
+                value = float(token)
+            except ValueError:
+                value = math.nan
+            if not math.isfinite(value):
+                raise InstanceError(
+                    f"{path}: {section}: node {node}: coordinate {token!r} is not a finite number"
+                )
+            coords[k, axis] = value
+        ids.append(node)
+    return tuple(ids), coords
+
+
+def _edge_weights(
+    path: PathLike, specs: dict[str, str], rows: list[list[str]] | None, n: int
+) -> np.ndarray:
+    fmt = specs.get("EDGE_WEIGHT_FORMAT")
+    if fmt is None:
+        raise InstanceError(
+            f"{path}: EDGE_WEIGHT_FORMAT: required when EDGE_WEIGHT_TYPE is EXPLICIT"
+        )
+    if fmt not in EXPLICIT_FORMATS:
+        known = ", ".join(EXPLICIT_FORMATS)
+        raise InstanceError(f"{path}: EDGE_WEIGHT_FORMAT: unknown format {fmt!r} (known: {known})")
+    if rows is None:
+        raise InstanceError(
+            f"{path}: EDGE_WEIGHT_SECTION: required when EDGE_WEIGHT_TYPE is EXPLICIT"
+        )
+    tokens = [t for row in rows for t in row]
+    try:
+        values = np.array(tokens, dtype=np.float64)
+    except ValueError:
+        bad = next(t for t in tokens if not _is_number(t))
+        raise InstanceError(f"{path}: EDGE_WEIGHT_SECTION: {bad!r} is not a number") from None
+    try:
+        return explicit_matrix(values, n, fmt)
+    except InstanceError as exc:
+        raise InstanceError(f"{path}: {exc}") from None
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _depot_id(path: PathLike, rows: list[list[str]]) -> int:
+    tokens = [t for row in rows for t in row]
+    depots: list[int] = []
+    for k, token in enumerate(tokens):
+        value = _parse_int(path, "DEPOT_SECTION", token)
+        if value == -1:
+            if k != len(tokens) - 1:
+                raise InstanceError(f"{path}: DEPOT_SECTION: data after the closing -1")
+            break
+        depots.append(value)
+    if not depots:
+        raise InstanceError(f"{path}: DEPOT_SECTION: no depot listed")
+    if len(depots) > 1:
+        raise InstanceError(
+            f"{path}: DEPOT_SECTION: only one depot supported, got {len(depots)} "
+            f"({', '.join(map(str, depots))})"
+        )
+    return depots[0]
+
+
+_INSTANCE_FIELDS = {
+    "robots": "VEHICLES",
+    "budget": "DISTANCE",
+    "service_time": "SERVICE_TIME",
+}
+
+
+def read(
+    path: PathLike,
+    robots: int | None = None,
+    budget: Budget = None,
+    allow_idle: bool | None = None,
+) -> Instance:
+    """Read a TSPLIB ``.tsp`` or CVRPLIB ``.vrp`` file.
+
+    Parameters
+    ----------
+    path
+        The file.
+    robots, budget, allow_idle
+        Override the file's ``VEHICLES`` and ``DISTANCE`` (and the default ``allow_idle=False``)
+        when not ``None``. Without either source there is one robot and no budget.
+
+    Returns
+    -------
+    Instance
+        Rows in file order, ``node_ids`` as in the file. The depot is the one node of
+        ``DEPOT_SECTION``, else the first node listed (node 1 in TSPLIB). ``SERVICE_TIME`` applies
+        to every site. ``CAPACITY`` and ``DEMAND_SECTION`` are ignored (homogeneous tasks).
+        ``coords`` come from ``NODE_COORD_SECTION``, else ``DISPLAY_DATA_SECTION``, else ``None``.
+
+    Raises
+    ------
+    InstanceError
+        One line ``"{path}: {FIELD}: {what is wrong}"`` for any malformed or unsupported content.
+    """
+    specs, sections = _structure(path, _read_lines(path))
+    for key in specs:
+        if key not in KEYWORDS:
+            raise InstanceError(f"{path}: {key}: unknown keyword")
+    for name in sections:
+        if name not in SECTIONS:
+            raise InstanceError(f"{path}: {name}: unknown section")
+
+    if "DIMENSION" not in specs:
+        raise InstanceError(f"{path}: DIMENSION: missing")
+    n = _parse_int(path, "DIMENSION", specs["DIMENSION"])
+    if n < 2:
+        raise InstanceError(f"{path}: DIMENSION: need at least 2 nodes, got {n}")
+
+    weight_type = specs.get("EDGE_WEIGHT_TYPE")
+    if weight_type is None:
+        raise InstanceError(f"{path}: EDGE_WEIGHT_TYPE: missing")
+    if weight_type != "EXPLICIT" and weight_type not in COORD_TYPES:
+        known = ", ".join(["EXPLICIT", *COORD_TYPES])
+        raise InstanceError(
+            f"{path}: EDGE_WEIGHT_TYPE: unknown type {weight_type!r} (known: {known})"
+        )
+    fmt = specs.get("EDGE_WEIGHT_FORMAT")
+    if fmt is not None and fmt != "FUNCTION" and fmt not in EXPLICIT_FORMATS:
+        known = ", ".join(["FUNCTION", *EXPLICIT_FORMATS])
+        raise InstanceError(f"{path}: EDGE_WEIGHT_FORMAT: unknown format {fmt!r} (known: {known})")
+    if specs.get("NODE_COORD_TYPE", "TWOD_COORDS") not in ("TWOD_COORDS", "NO_COORDS"):
+        coord_type = specs["NODE_COORD_TYPE"]
+        raise InstanceError(
+            f"{path}: NODE_COORD_TYPE: {coord_type!r} not supported (only TWOD_COORDS)"
+        )
+
+    node_ids: tuple[int, ...] = ()
+    coords = None
+    if "NODE_COORD_SECTION" in sections:
+        node_ids, coords = _node_rows(path, "NODE_COORD_SECTION", sections["NODE_COORD_SECTION"], n)
+    if "DISPLAY_DATA_SECTION" in sections:
+        display_ids, display = _node_rows(
+            path, "DISPLAY_DATA_SECTION", sections["DISPLAY_DATA_SECTION"], n
+        )
+        if coords is None:
+            node_ids, coords = display_ids, display
+
+    if weight_type == "EXPLICIT":
+        cost = _edge_weights(path, specs, sections.get("EDGE_WEIGHT_SECTION"), n)
+    else:
+        if "EDGE_WEIGHT_SECTION" in sections:
+            raise InstanceError(
+                f"{path}: EDGE_WEIGHT_SECTION: given, but EDGE_WEIGHT_TYPE is {weight_type}"
+            )
+        if "NODE_COORD_SECTION" not in sections:
+            raise InstanceError(
+                f"{path}: NODE_COORD_SECTION: missing (EDGE_WEIGHT_TYPE {weight_type} "
+                "needs coordinates)"
+            )
+        cost = distance_matrix(coords, weight_type)
+
+    depot = 0
+    if "DEPOT_SECTION" in sections:
+        depot_id = _depot_id(path, sections["DEPOT_SECTION"])
+        ids = node_ids or tuple(range(1, n + 1))
+        if depot_id not in ids:
+            raise InstanceError(f"{path}: DEPOT_SECTION: depot {depot_id} is not a node id")
+        depot = ids.index(depot_id)
+
+    file_robots = None
+    if "VEHICLES" in specs:
+        file_robots = _parse_int(path, "VEHICLES", specs["VEHICLES"])
+    file_budget = None
+    if "DISTANCE" in specs:
+        file_budget = _parse_float(path, "DISTANCE", specs["DISTANCE"])
+    service = None
+    if "SERVICE_TIME" in specs:
+        service = np.full(n, _parse_float(path, "SERVICE_TIME", specs["SERVICE_TIME"]))
+
+    from_file = {
+        "robots": robots is None and file_robots is not None,
+        "budget": budget is None and file_budget is not None,
+        "service_time": service is not None,
+    }
+    name = specs.get("NAME") or Path(path).stem
+    try:
+        return Instance(
+            cost=cost,
+            node_ids=node_ids,
+            depot=depot,
+            n_robots=robots if robots is not None else (1 if file_robots is None else file_robots),
+            budgets=budget if budget is not None else file_budget,
+            coords=coords,
+            service_times=service,
+            allow_idle=bool(allow_idle) if allow_idle is not None else False,
+            name=name,
+            edge_weight_type=weight_type,
+            source=str(path),
+        )
+    except InstanceError as exc:
+        field, _, what = str(exc).partition(": ")
+        if from_file.get(field):
+            raise InstanceError(f"{path}: {_INSTANCE_FIELDS[field]}: {what}") from None
+        if field in _INSTANCE_FIELDS:
+            raise  # the offending value is an argument, not file content
+        raise InstanceError(f"{path}: {exc}") from None
+
+
+def read_tour(path: PathLike) -> list[int]:
+    """Node ids of the ``TOUR_SECTION`` of a TSPLIB ``.tour`` file, in order.
+
+    The tour ends at ``-1`` or at the end of the section; ids must be distinct integers and,
+    if the file gives ``DIMENSION``, as many as it says.
+    """
+    specs, sections = _structure(path, _read_lines(path))
+    for key in specs:
+        if key not in TOUR_KEYWORDS:
+            raise InstanceError(f"{path}: {key}: unknown keyword in a tour file")
+    for name in sections:
+        if name != "TOUR_SECTION":
+            raise InstanceError(f"{path}: {name}: unknown section in a tour file")
+    if "TOUR_SECTION" not in sections:
+        raise InstanceError(f"{path}: TOUR_SECTION: missing")
+    tour: list[int] = []
+    seen: set[int] = set()
+    tokens = [t for row in sections["TOUR_SECTION"] for t in row]
+    for k, token in enumerate(tokens):
+        node = _parse_int(path, "TOUR_SECTION", token)
+        if node == -1:
+            if k != len(tokens) - 1:
+                raise InstanceError(f"{path}: TOUR_SECTION: data after the closing -1")
+            break
+        if node < 0:
+            raise InstanceError(f"{path}: TOUR_SECTION: {node} is not a node id")
+        if node in seen:
+            raise InstanceError(f"{path}: TOUR_SECTION: node {node} appears twice")
+        seen.add(node)
+        tour.append(node)
+    if not tour:
+        raise InstanceError(f"{path}: TOUR_SECTION: empty tour")
+    if "DIMENSION" in specs:
+        n = _parse_int(path, "DIMENSION", specs["DIMENSION"])
+        if n != len(tour):
+            raise InstanceError(
+                f"{path}: DIMENSION: {n} declared but TOUR_SECTION has {len(tour)} nodes"
+            )
+    return tour
+
+
+# -- writing ------------------------------------------------------------------------------------
+def _number(value: float) -> str:
+    # Integral values print as integers for readable matrices; everything else via repr(), which
+    # round-trips a float exactly.
+    value = float(value)
+    if value.is_integer() and abs(value) < 2**53:
+        return str(int(value))
+    return repr(value)
+
+
+def _spec_value(field: str, value: str) -> str:
+    value = " ".join(value.split())  # one line
+    for marker in ("EOF", "_SECTION"):
+        if marker in value:
+            raise InstanceError(
+                f"{field}: {value!r} contains {marker!r}, which readers take as structure"
+            )
+    return value
+
+
+def write(instance: Instance, path: PathLike, comment: str | None = None) -> None:
+    """Write ``instance`` as a CVRPLIB-style file that :func:`read` reads back unchanged.
+
+    Coordinates are written with ``repr()`` so floats round-trip exactly. The weights are the
+    instance's coordinate ``edge_weight_type`` when that reproduces :attr:`Instance.cost`
+    exactly, else ``EXPLICIT`` / ``FULL_MATRIX`` (coordinates then go to
+    ``DISPLAY_DATA_SECTION``). ``allow_idle``, ``speed`` and ``paths`` are not file data and are
+    not written.
+
+    Raises
+    ------
+    InstanceError
+        If the instance has per-robot budgets that differ or per-site service times that differ
+        (the format has one ``DISTANCE`` and one ``SERVICE_TIME``), or, without coordinates,
+        node ids other than ``1..n`` (which an EXPLICIT file cannot carry).
+    """
+    inst = instance
+    n = inst.n_nodes
+    budgets = np.asarray(inst.budgets)
+    if np.unique(budgets).size != 1:
+        raise InstanceError(
+            f"budget: per-robot budgets {budgets.tolist()} differ; the file format has one DISTANCE"
+        )
+    site_service = inst.service_times[inst.sites]
+    if np.unique(site_service).size > 1:
+        raise InstanceError("service_time: sites differ; the file format has one SERVICE_TIME")
+    if inst.coords is None and inst.node_ids != tuple(range(1, n + 1)):
+        raise InstanceError(
+            "node_ids: an EXPLICIT file without coordinates numbers its nodes 1..n; "
+            "this instance has other ids"
+        )
+
+    coordinate_type = (
+        inst.coords is not None
+        and inst.edge_weight_type in COORD_TYPES
+        and np.array_equal(distance_matrix(inst.coords, inst.edge_weight_type), inst.cost)
+    )
+    lines = [f"NAME : {_spec_value('name', inst.name) or 'instance'}"]
+    if comment is not None:
+        lines.append(f"COMMENT : {_spec_value('comment', comment)}")
+    lines += ["TYPE : CVRP", f"DIMENSION : {n}"]
+    if coordinate_type:
+        lines.append(f"EDGE_WEIGHT_TYPE : {inst.edge_weight_type}")
+    else:
+        lines += ["EDGE_WEIGHT_TYPE : EXPLICIT", "EDGE_WEIGHT_FORMAT : FULL_MATRIX"]
+        if inst.coords is not None:
+            lines.append("DISPLAY_DATA_TYPE : TWOD_DISPLAY")
+    lines.append(f"VEHICLES : {inst.n_robots}")
+    if np.isfinite(budgets[0]):
+        lines.append(f"DISTANCE : {_number(budgets[0])}")
+    if site_service.size and site_service[0] != 0:
+        lines.append(f"SERVICE_TIME : {_number(site_service[0])}")
+
+    if coordinate_type:
+        lines.append("NODE_COORD_SECTION")
+    else:
+        lines.append("EDGE_WEIGHT_SECTION")
+        lines += [" ".join(_number(v) for v in row) for row in inst.cost]
+        if inst.coords is not None:
+            lines.append("DISPLAY_DATA_SECTION")
+    if inst.coords is not None:
+        lines += [
+            f"{nid} {float(x)!r} {float(y)!r}"
+            for nid, (x, y) in zip(inst.node_ids, inst.coords, strict=True)
+        ]
+    lines += ["DEPOT_SECTION", str(inst.node_ids[inst.depot]), "-1", "EOF"]
+    try:
+        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InstanceError(f"{path}: cannot write: {exc.strerror or exc}") from None

@@ -1,0 +1,269 @@
+"""The strong formulation: two-index edge variables with lazy subtour and budget cuts.
+
+Variables, on a symmetric cost matrix with robots alike in budget ``B``:
+
+- ``x[a, b]`` in {0, 1} for each pair of sites;
+- ``x[0, j]`` in {0, 1}: a route of two or more sites starts or ends with edge depot-``j``;
+- ``y[j]`` in {0, 1}: robot goes depot -> ``j`` -> depot (the depot edge used twice).
+
+Keeping single-site routes in ``y`` leaves every ``x`` binary, which is what makes the
+infeasible-path cuts below valid. Rows: site degree 2, depot degree ``2m`` (``2..2m`` with
+``allow_idle``). Lazy cuts, on integral points:
+
+- subtour elimination ``x(δ(S)) >= 2`` for a cycle ``S`` not through the depot;
+- budget cut ``x(δ(S)) >= 4`` when even one robot's shortest tour of ``S`` exceeds ``B``
+  (proved exactly by Held-Karp for ``|S| <= 15``, else by a 1-tree bound): ``S`` needs two robots;
+- infeasible-path cut ``x(P) <= |P| - 1`` for the shortest depot-anchored prefix ``P`` of a
+  too-long route that cannot be completed within ``B`` (shortest-path completion), or the whole
+  route if no prefix suffices.
+
+Here ``δ(S)`` counts each ``y[j]``, ``j`` in ``S``, twice.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.sparse.csgraph import shortest_path
+
+from ..instance import Instance
+from . import LinearModel, Row, cuts
+
+
+#: Budget comparisons: a route of length ``L`` fits budget ``B`` when ``L <= B + tol(B)``.
+def budget_tol(budget: float) -> float:
+    return 1e-9 * max(1.0, abs(budget))
+
+
+class TwoIndex:
+    """Two-index model of ``instance`` (see the module docstring)."""
+
+    has_lazy = True
+
+    def __init__(self, instance: Instance) -> None:
+        if not instance.symmetric or not np.allclose(instance.length, instance.length.T, atol=1e-9):
+            raise ValueError("two_index needs a symmetric cost matrix; use three_index")
+        if np.unique(instance.budgets).size != 1:
+            raise ValueError("two_index needs one budget for all robots; use three_index")
+        self.instance = inst = instance
+        self.depot = d = inst.depot
+        self.sites = s = inst.sites
+        self.m = m = inst.n_robots
+        self.budget = float(inst.budgets[0])
+        self.bounded = bool(np.isfinite(self.budget))
+        self.tol = budget_tol(self.budget) if self.bounded else 0.0
+        n = inst.n_nodes
+        c, length = inst.cost, inst.length
+        model = LinearModel(name=f"two_index:{inst.name}")
+
+        ia, ib = np.triu_indices(len(s), 1)
+        self.ea, self.eb = s[ia], s[ib]
+        self.x = model.add_vars(len(ia), 0, 1, True, c[self.ea, self.eb], "x")
+        self.xd = model.add_vars(len(s), 0, 1, True, c[d, s], "xd")
+        self.y = model.add_vars(len(s), 0, 1, True, c[d, s] + c[s, d], "y")
+        self.eidx = np.full((n, n), -1, dtype=int)
+        self.eidx[self.ea, self.eb] = self.x
+        self.eidx[self.eb, self.ea] = self.x
+        self.eidx[d, s] = self.xd
+        self.eidx[s, d] = self.xd
+        self.yidx = np.full(n, -1, dtype=int)
+        self.yidx[s] = self.y
+
+        if self.bounded:
+            self.sp = shortest_path(length, method="D" if n > 60 else "FW", directed=False)
+            # an edge no route within budget can use
+            far = self.sp[d, self.ea] + length[self.ea, self.eb] + self.sp[self.eb, d]
+            for v in self.x[far > self.budget + self.tol]:
+                model.ub[v] = 0.0
+            for v in self.y[2 * length[d, s] > self.budget + self.tol]:
+                model.ub[v] = 0.0
+        self.model = model
+
+        for j in s:
+            idx, coef = self._incident(j)
+            model.add_row(idx, coef, 2.0, 2.0, name=f"degree_{j}")
+        lo = 2.0 if inst.allow_idle else 2.0 * m
+        model.add_row(np.concatenate([self.xd, self.y]),
+                      np.concatenate([np.ones(len(s)), 2 * np.ones(len(s))]),
+                      lo, 2.0 * m, name="depot_degree")
+        self._proved: dict[frozenset, bool] = {}
+
+    # -- helpers --------------------------------------------------------------------------------
+    def _incident(self, j: int) -> tuple[np.ndarray, np.ndarray]:
+        others = self.sites[self.sites != j]
+        idx = np.concatenate([self.eidx[j, others], [self.xd[self._pos(j)], self.y[self._pos(j)]]])
+        coef = np.concatenate([np.ones(len(others)), [1.0, 2.0]])
+        return idx, coef
+
+    def _pos(self, j: int) -> int:
+        return int(np.searchsorted(self.sites, j))
+
+    def boundary(self, S: Sequence[int], rhs: float, name: str = "subtour") -> Row:
+        """The row ``x(δ(S)) >= rhs`` for a site set ``S``."""
+        S = np.asarray(sorted(S), dtype=int)
+        inside = np.zeros(self.instance.n_nodes, dtype=bool)
+        inside[S] = True
+        out = self.sites[~inside[self.sites]]
+        cross = self.eidx[np.ix_(S, out)].ravel()
+        idx = np.concatenate([cross, self.eidx[self.depot, S], self.yidx[S]])
+        coef = np.concatenate([np.ones(len(cross) + len(S)), 2 * np.ones(len(S))])
+        return Row(idx, coef, float(rhs), np.inf, name)
+
+    def needs_two_robots(self, S: Sequence[int]) -> bool:
+        """Proven: the shortest single tour of depot + ``S`` (budget metric) exceeds the budget."""
+        if not self.bounded:
+            return False
+        key = frozenset(int(v) for v in S)
+        if key not in self._proved:
+            nodes = np.array([self.depot, *sorted(key)])
+            d = self.instance.length[np.ix_(nodes, nodes)]
+            if len(key) <= cuts.HELD_KARP_MAX:
+                value = cuts.held_karp(d)
+            else:
+                value = cuts.one_tree_bound(d, iterations=100)
+            self._proved[key] = value > self.budget + self.tol
+        return self._proved[key]
+
+    def _split(self, x: np.ndarray) -> tuple[list[list[int]], list[list[int]]]:
+        """Routes (in order) and cycles not through the depot of an integral ``x``."""
+        d, n = self.depot, self.instance.n_nodes
+        on = np.rint(x).astype(int)
+        adj: list[list[int]] = [[] for _ in range(n)]
+        for v in np.flatnonzero(on[self.x] > 0):
+            a, b = int(self.ea[v]), int(self.eb[v])
+            adj[a].append(b)
+            adj[b].append(a)
+        starts = [int(j) for j in self.sites[on[self.xd] > 0]]
+        routes: list[list[int]] = [[int(j)] for j in self.sites[on[self.y] > 0]]
+        seen = np.zeros(n, dtype=bool)
+        seen[d] = True
+        for r in routes:
+            seen[r[0]] = True
+        for j in starts:
+            if seen[j]:
+                continue
+            route, prev, cur = [j], d, j
+            seen[j] = True
+            while True:
+                nxt = [v for v in adj[cur] if v != prev and not seen[v]]
+                if not nxt:
+                    break
+                prev, cur = cur, nxt[0]
+                route.append(cur)
+                seen[cur] = True
+            routes.append(route)
+        cycles: list[list[int]] = []
+        for j in self.sites:
+            if seen[j]:
+                continue
+            cyc, stack = [], [int(j)]
+            seen[j] = True
+            while stack:
+                v = stack.pop()
+                cyc.append(v)
+                for u in adj[v]:
+                    if not seen[u]:
+                        seen[u] = True
+                        stack.append(u)
+            cycles.append(cyc)
+        return routes, cycles
+
+    def _path_row(self, nodes: Sequence[int], name: str) -> Row:
+        """``x(P) <= |P| - 1`` over the edges of the node sequence ``nodes``."""
+        nodes = np.asarray(nodes, dtype=int)
+        idx = self.eidx[nodes[:-1], nodes[1:]]
+        return Row(idx, np.ones(len(idx)), -np.inf, float(len(idx) - 1), name)
+
+    def _route_cut(self, route: list[int]) -> Row:
+        S = route
+        if self.needs_two_robots(S):
+            return self.boundary(S, 4.0, name="budget")
+        length, d, limit = self.instance.length, self.depot, self.budget + self.tol
+        best: list[int] | None = None
+        for seq in (route, route[::-1]):
+            acc, prev = 0.0, d
+            for t, v in enumerate(seq):
+                acc += length[prev, v]
+                prev = v
+                if acc + self.sp[v, d] > limit:
+                    cand = [d, *seq[: t + 1]]
+                    if best is None or len(cand) < len(best):
+                        best = cand
+                    break
+        if best is None:
+            best = [d, *route, d]
+        return self._path_row(best, name="infeasible_path")
+
+    # -- the Formulation protocol ---------------------------------------------------------------
+    def lazy_cuts(self, x: np.ndarray) -> list[Row]:
+        routes, cycles = self._split(x)
+        out = []
+        for cyc in cycles:
+            rhs = 4.0 if self.needs_two_robots(cyc) else 2.0
+            out.append(self.boundary(cyc, rhs))
+        if self.bounded:
+            inst = self.instance
+            for r in routes:
+                if inst.route_length(r) > self.budget + self.tol:
+                    out.append(self._route_cut(r))
+        return out
+
+    def fractional_cuts(self, x: np.ndarray, limit: int = 50) -> list[Row]:
+        """Subtour (and, for small sets, budget) cuts violated by a fractional ``x``."""
+        n, d = self.instance.n_nodes, self.depot
+        w = np.concatenate([x[self.x], x[self.xd] + 2 * x[self.y]])
+        i = np.concatenate([self.ea, np.full(len(self.sites), d)])
+        j = np.concatenate([self.eb, self.sites])
+        keep = w > 1e-6
+        i, j, w = i[keep], j[keep], w[keep]
+        label = cuts.components(n, i, j)
+        sets = [np.flatnonzero(label == lab) for lab in np.unique(label) if lab != label[d]]
+        if not sets:
+            sets = cuts.depot_min_cuts(n, i, j, w, d, self.sites, 2.0 - 1e-4, limit=limit)
+        out = []
+        for S in sets:
+            row = self.boundary(S, 2.0)
+            if self.bounded and len(S) <= cuts.HELD_KARP_MAX and self.needs_two_robots(S):
+                row = self.boundary(S, 4.0, name="budget")
+            if row.violation(x) > 1e-4:
+                out.append(row)
+        if self.bounded:
+            out += self._fractional_budget_cuts(x, i, j, w, limit)
+        return out[:limit]
+
+    def _fractional_budget_cuts(self, x, i, j, w, limit) -> list[Row]:
+        """``x(δ(S)) >= 4`` for components of the strong edges (weight > 0.5) among sites."""
+        n, d = self.instance.n_nodes, self.depot
+        strong = (w > 0.5) & (i != d) & (j != d)
+        label = cuts.components(n, i[strong], j[strong])
+        out = []
+        for lab in np.unique(label[self.sites]):
+            S = np.flatnonzero(label == lab)
+            S = S[S != d]
+            if len(S) < 2 or len(S) > cuts.HELD_KARP_MAX:
+                continue
+            row = self.boundary(S, 4.0, name="budget")
+            if row.violation(x) > 1e-4 and self.needs_two_robots(S):
+                out.append(row)
+            if len(out) >= limit:
+                break
+        return out
+
+    def routes(self, x: np.ndarray) -> list[list[int]]:
+        routes, cycles = self._split(x)
+        if cycles:
+            raise ValueError("solution has subtours")
+        return routes + [[] for _ in range(self.m - len(routes))]
+
+    def encode(self, routes: Sequence[Sequence[int]]) -> np.ndarray | None:
+        x = np.zeros(self.model.n_vars)
+        d = self.depot
+        for r in routes:
+            r = [int(v) for v in r]
+            if len(r) == 1:
+                x[self.yidx[r[0]]] = 1
+            elif r:
+                tour = [d, *r, d]
+                x[self.eidx[tour[:-1], tour[1:]]] = 1
+        return x

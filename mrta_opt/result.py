@@ -1,0 +1,108 @@
+"""What a solver returns: a validated solution with status, runtime, bound and search trace."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+from .metrics import Metrics
+from .solution import Solution
+
+
+class Status(enum.StrEnum):
+    """Outcome of a solve.
+
+    ``OPTIMAL``: proven optimal. ``FEASIBLE``: a valid solution, not proven optimal.
+    ``TIME_LIMIT``: the time limit stopped the search; the incumbent, if any, is returned.
+    ``INFEASIBLE``: proven that no solution meets the budgets. ``NO_SOLUTION``: the solver found
+    no solution and proved nothing (a heuristic that failed; ``message`` says why).
+    """
+
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible"
+    TIME_LIMIT = "time_limit"
+    INFEASIBLE = "infeasible"
+    NO_SOLUTION = "no_solution"
+
+
+@dataclass
+class Result:
+    """A solver's answer.
+
+    Attributes
+    ----------
+    solution
+        The validated solution, or ``None`` when there is none.
+    status
+        See :class:`Status`.
+    runtime_s
+        Wall-clock seconds of the solve, validation excluded.
+    lower_bound
+        A proven lower bound on the optimal total cost, when known.
+    solver, seed
+        Which solver made it, with which seed.
+    metrics
+        Figures recomputed from the instance (see :func:`mrta_opt.metrics.evaluate`).
+    trace
+        The search history for plots: named series, e.g. ``{"best_cost": [...]}``.
+    message
+        Why there is no solution, or what limited it (e.g. a budget that blocked a move).
+    """
+
+    solution: Solution | None
+    status: Status
+    runtime_s: float = 0.0
+    lower_bound: float | None = None
+    solver: str = ""
+    seed: int | None = None
+    metrics: Metrics | None = None
+    trace: dict[str, list] = field(default_factory=dict)
+    message: str = ""
+
+    @property
+    def total_cost(self) -> float | None:
+        return None if self.solution is None else self.solution.total_cost
+
+    @property
+    def route_costs(self) -> tuple[float, ...] | None:
+        return None if self.solution is None else self.solution.route_costs
+
+    @property
+    def gap(self) -> float | None:
+        """Relative gap ``(value - bound) / value``, or ``None`` without both."""
+        if self.solution is None or self.lower_bound is None:
+            return None
+        value = self.solution.total_cost
+        if value <= 0:
+            return 0.0
+        return max(0.0, (value - self.lower_bound) / value)
+
+    @property
+    def has_solution(self) -> bool:
+        return self.solution is not None
+
+    def summary(self) -> str:
+        """A short human summary, a few lines."""
+        lines = [f"solver {self.solver}  status {self.status.value}  time {self.runtime_s:.3f} s"]
+        if self.solution is not None and self.metrics is not None:
+            mt = self.metrics
+            bound = "-" if self.lower_bound is None else f"{self.lower_bound:.6g}"
+            gap = "-" if self.gap is None else f"{100 * self.gap:.2f}%"
+            lines.append(
+                f"total cost {mt.total_cost:.6g}  bound {bound}  gap {gap}  makespan "
+                f"{mt.makespan:.6g}  load balance {mt.load_balance:.4g}  crossings "
+                f"{'-' if mt.crossings is None else mt.crossings}"
+            )
+            for k, (route, cost) in enumerate(
+                zip(self.solution.routes, mt.route_costs, strict=True)
+            ):
+                head = " ".join(map(str, route[:12])) + (" ..." if len(route) > 12 else "")
+                lines.append(f"  robot {k}: {len(route)} sites, cost {cost:.6g}: {head}")
+        if self.message:
+            lines.append(self.message)
+        return "\n".join(lines)
+
+
+def finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)

@@ -1,0 +1,161 @@
+"""The solver contract: one :class:`Solver` protocol, a base class, and the run wrapper.
+
+A solver is any object with ``name`` and ``solve(instance, *, seed, time_limit, progress) ->
+Result``. Options are constructor keywords (scikit-learn style): constructors only store them.
+Whatever a solver returns passes :func:`finalize` (the independent validator and the metrics)
+before anyone sees it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..metrics import evaluate
+from ..result import Result, Status
+from ..solution import validate
+
+#: Called during a search with a dict such as ``{"time": 0.1, "best_cost": 812.3}``.
+Progress = Callable[[dict[str, Any]], None]
+
+
+@runtime_checkable
+class Solver(Protocol):
+    """What the registry holds: a named object that solves instances."""
+
+    name: str
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        seed: int = 0,
+        time_limit: float | None = None,
+        progress: Progress | None = None,
+    ) -> Result: ...
+
+
+@dataclasses.dataclass
+class Context:
+    """Per-solve state handed to :meth:`BaseSolver._solve`: seed, clock and progress hook."""
+
+    seed: int = 0
+    time_limit: float | None = None
+    progress: Progress | None = None
+    start: float = dataclasses.field(default_factory=time.perf_counter)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return np.random.default_rng(self.seed)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def time_left(self) -> float:
+        return math.inf if self.time_limit is None else self.time_limit - self.elapsed()
+
+    def expired(self) -> bool:
+        return self.time_left() <= 0
+
+    def report(self, **info: Any) -> None:
+        if self.progress is not None:
+            self.progress({"time": self.elapsed(), **info})
+
+
+class BaseSolver:
+    """Base for the built-in solvers: checks the inputs, times the solve, validates the output.
+
+    Subclasses are dataclasses whose fields are their options, and implement ``_solve``.
+    """
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        seed: int = 0,
+        time_limit: float | None = None,
+        progress: Progress | None = None,
+    ) -> Result:
+        ctx = Context(
+            seed=check_seed(seed), time_limit=check_time_limit(time_limit), progress=progress
+        )
+        proof = infeasibility_proof(instance)
+        if proof:
+            result = Result(None, Status.INFEASIBLE, message=proof)
+        else:
+            result = self._solve(instance, ctx)
+        result.runtime_s = ctx.elapsed()
+        result.solver, result.seed = self.name, seed
+        return finalize(instance, result)
+
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        raise NotImplementedError
+
+    def options(self) -> dict[str, Any]:
+        return dataclasses.asdict(self) if dataclasses.is_dataclass(self) else {}
+
+
+def infeasibility_proof(instance: Instance) -> str:
+    """A reason the instance has no solution that needs no search, or ``""``."""
+    far = instance.unreachable_sites()
+    if far.size:
+        ids = [instance.node_ids[i] for i in far[:5]]
+        return (
+            f"budget: {far.size} site(s) (e.g. {', '.join(map(str, ids))}) are farther than any "
+            f"robot's budget {instance.budgets.max():.6g} allows for a trip from the depot and back"
+        )
+    if not instance.allow_idle and instance.n_robots > instance.n_sites:
+        return (
+            f"robots: {instance.n_robots} robots cannot each serve a site of {instance.n_sites};"
+            " allow idle robots or use fewer"
+        )
+    return ""
+
+
+def finalize(instance: Instance, result: Result) -> Result:
+    """Validate ``result.solution`` against ``instance`` and attach its metrics.
+
+    Raises :class:`~mrta_opt.errors.ValidationError` if the solution is wrong: a solver bug.
+    """
+    if result.solution is not None:
+        validate(instance, result.solution)
+        result.metrics = evaluate(instance, result.solution)
+        if (
+            result.lower_bound is not None
+            and result.lower_bound > result.solution.total_cost * (1 + 1e-6) + 1e-6
+        ):
+            raise AssertionError(
+                f"{result.solver}: lower bound {result.lower_bound} exceeds the solution's cost "
+                f"{result.solution.total_cost}"
+            )
+    elif result.status in (Status.OPTIMAL, Status.FEASIBLE):
+        raise AssertionError(f"{result.solver}: status {result.status} without a solution")
+    return result
+
+
+def check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise SolverError(f"seed: must be a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
+def check_time_limit(time_limit: Any) -> float | None:
+    if time_limit is None:
+        return None
+    try:
+        t = float(time_limit)
+    except (TypeError, ValueError):
+        raise SolverError(f"time_limit: must be a number of seconds, got {time_limit!r}") from None
+    if not t > 0:
+        raise SolverError(f"time_limit: must be > 0 seconds, got {time_limit!r}")
+    return t

@@ -1,0 +1,442 @@
+"""Exact solver ``milp``: the formulations of :mod:`mrta_opt.models` on OR-Tools backends.
+
+Backends:
+
+``scip`` (default)
+    SCIP through OR-Tools MathOpt, a branch-and-cut: lazy cuts (subtours, budgets) are added in
+    a callback on each new incumbent. Proved the paper's 49-site, 4-robot, budget-500 instances
+    fastest in ``benchmarks/bench_exact.py``.
+``cbc``
+    COIN-OR CBC through ``pywraplp``. It offers no callbacks, so lazy cuts mean a re-solve loop:
+    solve, separate the integral optimum, add the violated cuts, solve again. Works with every
+    formulation.
+``highs``
+    HiGHS through MathOpt, which ignores callbacks: the same re-solve loop as CBC.
+
+Before the MIP, a root loop solves the LP relaxation with GLOP and adds subtour and budget cuts
+violated by its fractional optimum (all backends). A heuristic solution (``warm_start``) is
+given to the backend as a hint and serves as incumbent until the MIP finds better.
+
+Formulations: ``two_index`` (symmetric costs, robots alike in budget; the strong one),
+``three_index`` (Eq. 1 with per-robot budgets and MTZ, any cost matrix, small instances), or
+``auto``: ``two_index`` where it applies, else ``three_index``.
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..models import LinearModel, Row, ThreeIndex, TwoIndex
+from ..result import Result, Status
+from ..solution import Solution
+from .base import BaseSolver, Context
+from .registry import register
+
+BACKENDS = ("scip", "cbc", "highs")
+FORMULATIONS = ("auto", "two_index", "three_index")
+WARM_STARTS = ("cluster-2opt", "greedy", None)
+
+
+@dataclass
+class _Outcome:
+    """One backend solve: ``kind`` is optimal / feasible / infeasible / limit / error."""
+
+    kind: str
+    x: np.ndarray | None = None
+    value: float = math.inf
+    bound: float = -math.inf
+
+
+# -- backends ----------------------------------------------------------------------------------
+class _Cbc:
+    """CBC (or GLOP for LPs) through pywraplp; rows can be added between solves."""
+
+    callbacks = False
+
+    def __init__(self, model: LinearModel, threads: int, rel_gap: float, lp: bool = False,
+                 verbose: bool = False) -> None:
+        from ortools.linear_solver import pywraplp
+
+        self.pywraplp = pywraplp
+        self.solver = pywraplp.Solver.CreateSolver("GLOP" if lp else "CBC")
+        if self.solver is None:
+            raise SolverError("backend: OR-Tools was built without CBC")
+        s, self.lp, self.rel_gap = self.solver, lp, rel_gap
+        if verbose:
+            s.EnableOutput()
+        if not lp and threads > 1:
+            s.SetNumThreads(threads)
+        inf = s.infinity()
+        self.vars = [
+            (s.NumVar if lp or not integer else s.IntVar)(lb, ub, name)
+            for lb, ub, integer, name in zip(model.lb, model.ub, model.integer, model.var_names,
+                                             strict=True)
+        ]
+        self._inf = inf
+        obj = s.Objective()
+        for v, c in zip(self.vars, model.obj, strict=True):
+            if c:
+                obj.SetCoefficient(v, float(c))
+        obj.SetMinimization()
+        self.add_rows(model.rows)
+
+    def add_rows(self, rows: list[Row]) -> None:
+        inf = self._inf
+        for r in rows:
+            ct = self.solver.RowConstraint(-inf if r.lo == -np.inf else r.lo,
+                                           inf if r.hi == np.inf else r.hi, "")
+            for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
+                ct.SetCoefficient(self.vars[i], ct.GetCoefficient(self.vars[i]) + c)
+
+    def solve(self, time_limit: float, hint: np.ndarray | None = None) -> _Outcome:
+        pl, s = self.pywraplp, self.solver
+        s.SetTimeLimit(max(1, int(min(time_limit, 1e6) * 1000)))
+        params = pl.MPSolverParameters()
+        if not self.lp:
+            params.SetDoubleParam(params.RELATIVE_MIP_GAP, self.rel_gap)
+            if hint is not None:
+                s.SetHint(self.vars, [float(v) for v in hint])
+        status = s.Solve(params)
+        if status == pl.Solver.INFEASIBLE:
+            return _Outcome("infeasible")
+        if status not in (pl.Solver.OPTIMAL, pl.Solver.FEASIBLE):
+            bound = -math.inf if self.lp else s.Objective().BestBound()
+            return _Outcome("limit" if status == pl.Solver.NOT_SOLVED else "error", bound=bound)
+        x = np.array([v.solution_value() for v in self.vars])
+        value = s.Objective().Value()
+        bound = value if self.lp else s.Objective().BestBound()
+        kind = "optimal" if status == pl.Solver.OPTIMAL else "limit"
+        return _Outcome(kind, x, value, bound)
+
+
+class _MathOpt:
+    """SCIP or HiGHS through MathOpt; SCIP takes lazy cuts in a callback."""
+
+    def __init__(self, model: LinearModel, backend: str, threads: int, rel_gap: float,
+                 verbose: bool = False) -> None:
+        from ortools.math_opt.python import mathopt
+
+        self.mathopt = mathopt
+        self.solver_type = mathopt.SolverType.GSCIP if backend == "scip" else mathopt.SolverType.HIGHS
+        self.callbacks = backend == "scip"
+        self.threads, self.rel_gap, self.verbose = threads, rel_gap, verbose
+        self.model = mo = mathopt.Model(name=model.name)
+        self.vars = [
+            mo.add_variable(lb=lb, ub=ub, is_integer=integer, name=name)
+            for lb, ub, integer, name in zip(model.lb, model.ub, model.integer, model.var_names,
+                                             strict=True)
+        ]
+        for v, c in zip(self.vars, model.obj, strict=True):
+            if c:
+                mo.objective.set_linear_coefficient(v, float(c))
+        mo.objective.is_maximize = False
+        self.add_rows(model.rows)
+
+    def _terms(self, r: Row) -> dict:
+        terms: dict = {}
+        for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
+            v = self.vars[i]
+            terms[v] = terms.get(v, 0.0) + c
+        return terms
+
+    def add_rows(self, rows: list[Row]) -> None:
+        for r in rows:
+            ct = self.model.add_linear_constraint(lb=r.lo, ub=r.hi)
+            for v, c in self._terms(r).items():
+                ct.set_coefficient(v, c)
+
+    def solve(self, time_limit: float, hint: np.ndarray | None = None, lazy=None) -> _Outcome:
+        mo = self.mathopt
+        params = mo.SolveParameters(
+            time_limit=datetime.timedelta(seconds=max(time_limit, 0.01)),
+            relative_gap_tolerance=self.rel_gap,
+            enable_output=self.verbose,
+        )
+        if self.solver_type != mo.SolverType.GSCIP and self.threads > 1:
+            params.threads = self.threads
+        model_params = mo.ModelSolveParameters()
+        if hint is not None:
+            model_params.solution_hints.append(mo.SolutionHint(
+                variable_values={v: float(h) for v, h in zip(self.vars, hint, strict=True)}))
+        kwargs = {}
+        if lazy is not None:
+            vars_ = self.vars
+
+            def callback(data):
+                res = mo.CallbackResult()
+                sol = data.solution
+                if sol is None:
+                    return res
+                x = np.fromiter((sol[v] for v in vars_), float, len(vars_))
+                for r in lazy(x):
+                    res.generated_constraints.append(mo.GeneratedConstraint(
+                        terms=self._terms(r), lower_bound=r.lo, upper_bound=r.hi, is_lazy=True))
+                return res
+
+            kwargs = dict(
+                callback_reg=mo.CallbackRegistration(events={mo.Event.MIP_SOLUTION},
+                                                     add_lazy_constraints=True),
+                cb=callback,
+            )
+        result = mo.solve(self.model, self.solver_type, params=params, model_params=model_params,
+                          **kwargs)
+        reason = result.termination.reason
+        bound = result.termination.objective_bounds.dual_bound
+        if reason in (mo.TerminationReason.INFEASIBLE,):
+            return _Outcome("infeasible")
+        if not result.has_primal_feasible_solution():
+            kind = "limit" if reason == mo.TerminationReason.NO_SOLUTION_FOUND else "error"
+            return _Outcome(kind, bound=bound)
+        values = result.variable_values()
+        x = np.array([values[v] for v in self.vars])
+        kind = "optimal" if reason == mo.TerminationReason.OPTIMAL else "limit"
+        return _Outcome(kind, x, result.objective_value(), bound)
+
+
+def _backend(model: LinearModel, backend: str, threads: int, rel_gap: float, verbose: bool):
+    if backend == "cbc":
+        return _Cbc(model, threads, rel_gap, verbose=verbose)
+    return _MathOpt(model, backend, threads, rel_gap, verbose=verbose)
+
+
+# -- the solver --------------------------------------------------------------------------------
+@register("milp")
+@dataclass
+class MilpSolver(BaseSolver):
+    """Exact MILP (branch-and-cut on OR-Tools): proves optima or reports a bound and gap.
+
+    Parameters
+    ----------
+    backend
+        ``"scip"`` (default, branch-and-cut with lazy-cut callbacks; fastest here), ``"cbc"`` or
+        ``"highs"`` (re-solve loops for lazy cuts).
+    formulation
+        ``"auto"``, ``"two_index"`` (symmetric costs, one budget for all robots) or
+        ``"three_index"`` (Eq. 1, per-robot budgets, small instances). Robots with different
+        budgets need ``three_index``.
+    threads
+        Threads for CBC and HiGHS (SCIP runs single-threaded).
+    rel_gap
+        Stop when ``(value - bound) / value <= rel_gap``; the result is then ``OPTIMAL``
+        within that gap. ``0`` proves optimality.
+    warm_start
+        Heuristic solver whose solution starts the search: ``"cluster-2opt"``, ``"greedy"`` or
+        ``None``.
+    root_cuts
+        Cut rounds on the LP relaxation before branching (0 disables).
+    max_vars
+        Largest model (number of variables) to build; bigger raises :class:`SolverError`.
+    verbose
+        Print the backend's log.
+    """
+
+    name = "milp"
+    description = "exact MILP on OR-Tools (SCIP / CBC / HiGHS): optimum or bound with gap"
+
+    backend: str = "scip"
+    formulation: str = "auto"
+    threads: int = 1
+    rel_gap: float = 0.0
+    warm_start: str | None = "cluster-2opt"
+    root_cuts: int = 50
+    max_vars: int = 200_000
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise SolverError(f"backend: unknown backend {self.backend!r}; choose from "
+                              f"{', '.join(BACKENDS)}")
+        if self.formulation not in FORMULATIONS:
+            raise SolverError(f"formulation: unknown formulation {self.formulation!r}; choose "
+                              f"from {', '.join(FORMULATIONS)}")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 1:
+            raise SolverError(f"threads: must be an integer >= 1, got {self.threads!r}")
+        if isinstance(self.rel_gap, bool) or not isinstance(self.rel_gap, int | float) or not (
+                0 <= self.rel_gap < 1):
+            raise SolverError(f"rel_gap: must be a number in [0, 1), got {self.rel_gap!r}")
+        if self.warm_start not in WARM_STARTS:
+            raise SolverError(f"warm_start: must be 'cluster-2opt', 'greedy' or None, got "
+                              f"{self.warm_start!r}")
+        if isinstance(self.root_cuts, bool) or not isinstance(self.root_cuts, int) or self.root_cuts < 0:
+            raise SolverError(f"root_cuts: must be an integer >= 0, got {self.root_cuts!r}")
+        if isinstance(self.max_vars, bool) or not isinstance(self.max_vars, int) or self.max_vars < 1:
+            raise SolverError(f"max_vars: must be an integer >= 1, got {self.max_vars!r}")
+
+    # -- formulation ----------------------------------------------------------------------------
+    def build(self, instance: Instance):
+        """The formulation this solver would use for ``instance`` (raises on a misfit)."""
+        n, m = instance.n_nodes, instance.n_robots
+        two_ok = instance.symmetric and np.unique(instance.budgets).size == 1
+        name = self.formulation
+        if name == "auto":
+            name = "two_index" if two_ok else "three_index"
+        if name == "two_index":
+            if not instance.symmetric:
+                raise SolverError("formulation: two_index needs a symmetric cost matrix; "
+                                  "use three_index")
+            if np.unique(instance.budgets).size != 1:
+                raise SolverError("formulation: two_index needs one budget for all robots; "
+                                  "robots with different budgets need three_index")
+            size = n * (n + 1) // 2
+        else:
+            size = n * (n - 1) * m + n
+        if size > self.max_vars:
+            raise SolverError(f"formulation: {name} of {instance.name} needs about {size} "
+                              f"variables, over the limit max_vars={self.max_vars}"
+                              + ("; use two_index" if name == "three_index" and two_ok else ""))
+        return TwoIndex(instance) if name == "two_index" else ThreeIndex(instance)
+
+    # -- solve ----------------------------------------------------------------------------------
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        form = self.build(instance)
+        model = form.model
+        integral = bool(np.all(instance.cost == np.round(instance.cost)))
+        messages: list[str] = []
+
+        incumbent: list[list[int]] | None = None
+        best = math.inf
+        if self.warm_start is not None:
+            incumbent = self._warm_start(instance, ctx, messages)
+            if incumbent is not None:
+                best = sum(instance.route_cost(r) for r in incumbent)
+                ctx.report(best_cost=best, stage="warm start")
+        hint = None if incumbent is None else form.encode(incumbent)
+
+        bound = -math.inf
+        if form.has_lazy and self.root_cuts:
+            bound = max(bound, self._root_cuts(form, ctx))
+            ctx.report(bound=bound, stage="root cuts")
+
+        backend = _backend(model, self.backend, self.threads, self.rel_gap, self.verbose)
+        # rows added after the build (root cuts) are in model.rows already
+        state = {"best": best, "routes": incumbent, "bound": bound}
+        timed_out = False
+        if backend.callbacks and form.has_lazy:
+            timed_out = self._branch_and_cut(form, backend, hint, state, ctx)
+        else:
+            timed_out = self._resolve_loop(form, backend, hint, state, ctx)
+        if state.get("infeasible"):
+            return Result(None, Status.INFEASIBLE, message="budget: the MILP proved that no "
+                          "assignment of sites to robots meets the budgets")
+
+        bound = state["bound"]
+        if integral and math.isfinite(bound):
+            bound = math.ceil(bound - 1e-6)
+        routes, best = state["routes"], state["best"]
+        if routes is not None:
+            bound = min(bound, best)
+        lower = None if not math.isfinite(bound) else float(bound)
+        if routes is None:
+            status = Status.TIME_LIMIT if timed_out else Status.NO_SOLUTION
+            return Result(None, status, lower_bound=lower,
+                          message="; ".join(messages + ["no solution found"]))
+        proved = best - bound <= max(self.rel_gap * abs(best), 1e-6 * max(1.0, abs(best)))
+        status = Status.OPTIMAL if proved else (Status.TIME_LIMIT if timed_out else Status.FEASIBLE)
+        return Result(Solution.from_indices(instance, self._robot_order(instance, routes)), status,
+                      lower_bound=lower, message="; ".join(messages))
+
+    def _warm_start(self, instance, ctx, messages) -> list[list[int]] | None:
+        from . import make
+
+        try:
+            heuristic = make(self.warm_start)
+        except SolverError as exc:
+            messages.append(f"warm start unavailable: {exc}")
+            return None
+        left = ctx.time_left()
+        limit = None if math.isinf(left) else max(0.1, 0.1 * left)
+        res = heuristic.solve(instance, seed=ctx.seed, time_limit=limit)
+        if res.solution is None:
+            return None
+        return res.solution.index_routes(instance)
+
+    def _robot_order(self, instance: Instance, routes: list[list[int]]) -> list[list[int]]:
+        """Routes in robot order; with equal budgets any order fits."""
+        return [list(r) for r in routes]
+
+    def _root_cuts(self, form, ctx: Context) -> float:
+        """Cut rounds on the LP relaxation; adds the cuts to ``form.model``; returns its bound."""
+        lp = _Cbc(form.model, 1, 0.0, lp=True)
+        bound = -math.inf
+        for _ in range(self.root_cuts):
+            if ctx.time_left() < 1:
+                break
+            out = lp.solve(self._limit(ctx))
+            if out.x is None:
+                break
+            bound = max(bound, out.value)
+            found = form.fractional_cuts(out.x)
+            if not found:
+                break
+            form.model.rows.extend(found)
+            lp.add_rows(found)
+        return bound
+
+    def _branch_and_cut(self, form, backend, hint, state, ctx: Context) -> bool:
+        added: list[Row] = []
+
+        def lazy(x: np.ndarray) -> list[Row]:
+            found = form.lazy_cuts(np.rint(x))
+            added.extend(found)
+            return found
+
+        out = backend.solve(self._limit(ctx), hint, lazy=lazy)
+        if out.kind == "infeasible":
+            if state["routes"] is None:
+                state["infeasible"] = True
+            return False
+        state["bound"] = max(state["bound"], out.bound)
+        if out.x is not None:
+            x = np.rint(out.x)
+            if not form.lazy_cuts(x) and out.value < state["best"]:
+                state["best"], state["routes"] = out.value, form.routes(x)
+        if out.kind == "error":
+            raise SolverError(f"backend: {self.backend} stopped with an error")
+        return out.kind == "limit"
+
+    def _resolve_loop(self, form, backend, hint, state, ctx: Context) -> bool:
+        while True:
+            if ctx.time_left() <= 0.05:
+                return True
+            out = backend.solve(self._limit(ctx), hint)
+            if out.kind == "infeasible":
+                if state["routes"] is None:
+                    state["infeasible"] = True
+                return False
+            if out.kind == "error":
+                raise SolverError(f"backend: {self.backend} stopped with an error")
+            if out.x is None:
+                state["bound"] = max(state["bound"], out.bound)
+                return True
+            x = np.rint(out.x)
+            found = form.lazy_cuts(x)
+            if out.kind == "limit":
+                state["bound"] = max(state["bound"], out.bound)
+                if not found and out.value < state["best"]:
+                    state["best"], state["routes"] = out.value, form.routes(x)
+                return True
+            # optimal for the relaxed model: its value bounds the true optimum
+            state["bound"] = max(state["bound"], out.bound)
+            if not found:
+                if out.value < state["best"]:
+                    state["best"], state["routes"] = out.value, form.routes(x)
+                return False
+            if state["best"] - state["bound"] <= max(self.rel_gap * abs(state["best"]),
+                                                     1e-6 * max(1.0, abs(state["best"]))):
+                return False
+            form.model.rows.extend(found)
+            backend.add_rows(found)
+            ctx.report(bound=state["bound"], best_cost=state["best"], cuts=len(found))
+
+    def _limit(self, ctx: Context) -> float:
+        left = ctx.time_left()
+        return 1e6 if math.isinf(left) else max(left, 0.05)
+
+
+__all__ = ["MilpSolver"]

@@ -1,0 +1,137 @@
+"""cluster-2opt (the paper's method) and greedy: validity, reproducibility, budgets, traces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import euclidean, uniform
+
+from mrta_opt import solve
+from mrta_opt.instance import Instance
+from mrta_opt.result import Status
+from mrta_opt.search import two_opt
+from mrta_opt.solvers.cluster_2opt import ClusterTwoOpt, repair_budgets
+
+HEURISTICS = ["cluster-2opt", "greedy"]
+
+
+@pytest.mark.parametrize("solver", HEURISTICS)
+@pytest.mark.parametrize("seed", range(5))
+def test_valid_on_paper_scenario(solver, seed):
+    inst = uniform(49, seed, n_robots=4, budgets=500)
+    res = solve(inst, solver=solver, seed=seed)
+    assert res.status is Status.FEASIBLE
+    routes = res.solution.routes
+    served = sorted(v for r in routes for v in r)
+    assert served == list(range(2, 51))  # every site exactly once, ids as in the file
+    assert all(routes)  # every robot used
+    assert res.total_cost == pytest.approx(sum(inst.route_cost([v - 1 for v in r]) for r in routes))
+    assert max(res.metrics.route_lengths) <= 500 + 1e-9
+
+
+@pytest.mark.parametrize("solver", HEURISTICS)
+def test_same_seed_same_solution(solver):
+    inst = uniform(30, 3, n_robots=3)
+    a, b = solve(inst, solver=solver, seed=7), solve(inst, solver=solver, seed=7)
+    assert a.solution == b.solution
+
+
+def test_kmeans_settings_and_trace_are_the_papers():
+    solver = ClusterTwoOpt()
+    assert (solver.max_iter, solver.tol, solver.init) == (100, 1e-4, "random")
+    res = solve(uniform(49, 1, n_robots=4, budgets=500), solver="cluster-2opt", seed=1)
+    inertia = res.trace["kmeans_inertia"]
+    assert len(inertia) >= 1 and all(b <= a + 1e-9 for a, b in zip(inertia, inertia[1:]))
+    for k in range(4):  # 2-opt costs per robot fall with every move, to the final route cost
+        series = res.trace[f"two_opt_cost_{k}"]
+        assert all(b < a for a, b in zip(series, series[1:]))
+    finals = sorted(res.trace[f"two_opt_cost_{k}"][-1] for k in range(4))
+    assert finals == pytest.approx(sorted(res.route_costs))
+
+
+def test_two_opt_reaches_known_optimum_on_a_convex_polygon():
+    # sites on a circle: the optimal tour is the polygon; start from a scrambled order
+    ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    inst = euclidean(np.c_[np.cos(ang), np.sin(ang)])
+    rng = np.random.default_rng(0)
+    tour = np.r_[0, rng.permutation(np.arange(1, 12)), 0]
+    best = two_opt(tour, inst.cost)
+    assert inst.route_cost(best[1:-1]) == pytest.approx(12 * 2 * np.sin(np.pi / 12))
+
+
+def test_two_opt_is_exact_on_asymmetric_costs():
+    rng = np.random.default_rng(1)
+    cost = rng.uniform(1, 10, (9, 9))
+    tour = np.r_[0, np.arange(1, 9), 0]
+    calls = []
+    out = two_opt(tour, cost, on_improve=calls.append)
+    true = float(cost[out[:-1], out[1:]].sum())
+    assert calls and calls[-1] == pytest.approx(true)  # the tracked cost is the true cost
+    assert true <= float(cost[tour[:-1], tour[1:]].sum())
+
+
+def test_budget_repair_moves_sites_to_a_robot_with_room():
+    # robot 0: depot, (1,0), (2,0), (0,1): 1 + 1 + sqrt(5) + 1 = 5.24 > 4.5; robot 1: (0,2): 4.
+    # Moving (0,1) to robot 1 makes both routes 4.
+    inst = euclidean([[0, 0], [1, 0], [2, 0], [0, 1], [0, 2]], n_robots=2, budgets=4.5)
+    routes, message = repair_budgets(inst, [[1, 2, 3], [4]])
+    assert message == "budget repair moved 1 site(s) between clusters"
+    assert sorted(routes[0]) == [1, 2] and sorted(routes[1]) == [3, 4]
+    assert [inst.route_length(r) for r in routes] == pytest.approx([4, 4])
+
+
+def test_budget_repair_says_why_when_stuck():
+    inst = euclidean([[0, 0], [2.9, 0], [-2.9, 0]], n_robots=1, budgets=6)
+    routes, message = repair_budgets(inst, [[1, 2]])
+    assert routes is None and "budget" in message and "robot 0" in message
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tight_budgets_are_met_or_refused(seed):
+    inst = uniform(49, seed, n_robots=4, budgets=300)
+    res = solve(inst, solver="cluster-2opt", seed=seed)
+    assert res.status in (Status.FEASIBLE, Status.NO_SOLUTION, Status.INFEASIBLE)
+    if res.solution is not None:
+        assert max(res.metrics.route_lengths) <= 300 + 1e-9
+    else:
+        assert res.message
+
+
+def test_budget_no_route_can_meet_is_proven_infeasible():
+    inst = uniform(10, 0, n_robots=2, budgets=50)  # a site at distance > 25 cannot be reached
+    for solver in HEURISTICS:
+        res = solve(inst, solver=solver)
+        assert res.status is Status.INFEASIBLE and res.solution is None
+        assert "budget" in res.message
+
+
+def test_greedy_reports_no_solution_when_budget_strands_sites():
+    # each site alone fits (out and back 20 <= 21), but one robot cannot chain two of them
+    inst = euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=21)
+    res = solve(inst, solver="greedy")
+    assert res.status is Status.NO_SOLUTION and "unserved" in res.message
+
+
+def test_idle_robots_only_when_allowed():
+    inst = uniform(3, 0, n_robots=5)
+    assert solve(inst, solver="greedy").status is Status.INFEASIBLE
+    res = solve(inst.with_fleet(allow_idle=True), solver="cluster-2opt")
+    assert res.solution.robots_used == 3 and len(res.solution.routes) == 5
+
+
+def test_explicit_matrix_without_coordinates():
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0, 10, (12, 2))
+    cost = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+    inst = Instance(cost=cost, n_robots=3)
+    for solver in HEURISTICS:
+        res = solve(inst, solver=solver)
+        assert res.status is Status.FEASIBLE and res.metrics.crossings is None
+
+
+def test_per_robot_budgets_respected():
+    inst = uniform(20, 4, n_robots=3, budgets=[400, 250, 300])
+    for solver in HEURISTICS:
+        res = solve(inst, solver=solver)
+        if res.solution is not None:
+            assert all(L <= b + 1e-9 for L, b in zip(res.metrics.route_lengths, [400, 250, 300]))

@@ -1,0 +1,153 @@
+"""The command line: solve, solvers, generate; and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from helpers import INSTANCES
+
+from mrta_opt.cli import main
+from mrta_opt.io.results import JSON_KEYS
+
+PAPER = str(INSTANCES / "paper-s0.vrp")
+
+
+def run_cli(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_solve_writes_json_sol_and_plot(tmp_path, capsys):
+    out_json, out_sol, plot = tmp_path / "o.json", tmp_path / "o.sol", tmp_path / "r.png"
+    code, out, err = run_cli(
+        capsys,
+        "solve",
+        PAPER,
+        "--output",
+        str(out_json),
+        "--sol",
+        str(out_sol),
+        "--plot",
+        str(plot),
+    )
+    assert code == 0, err
+    assert "status feasible" in out and "crossings" in out
+    record = json.loads(out_json.read_text())
+    assert tuple(record) == JSON_KEYS
+    assert record["instance"] == "paper-s0" and record["n_robots"] == 4
+    assert record["budgets"] == [500.0] * 4
+    assert sorted(v for r in record["routes"] for v in r) == list(range(2, 51))
+    assert record["total_cost"] == pytest.approx(sum(record["route_costs"]))
+    sol = out_sol.read_text().splitlines()
+    assert [line.split(":")[0] for line in sol[:-1]] == [f"Route #{k}" for k in range(1, 5)]
+    clients = sorted(int(v) for line in sol[:-1] for v in line.split(":")[1].split())
+    assert clients == list(range(1, 50))  # CVRPLIB numbers clients from the depot as 0
+    assert float(sol[-1].split()[1]) == pytest.approx(record["total_cost"])
+    assert plot.stat().st_size > 10_000
+
+
+def test_overrides_and_allow_idle(tmp_path, capsys):
+    out_json = tmp_path / "o.json"
+    code, _, err = run_cli(
+        capsys,
+        "solve",
+        PAPER,
+        "--robots",
+        "3",
+        "--budget",
+        "600",
+        "--solver",
+        "greedy",
+        "--output",
+        str(out_json),
+    )
+    assert code == 0, err
+    record = json.loads(out_json.read_text())
+    assert record["n_robots"] == 3 and record["budgets"] == [600.0] * 3
+    assert record["solver"] == "greedy"
+
+
+def test_solvers_lists_registry(capsys):
+    code, out, _ = run_cli(capsys, "solvers")
+    assert code == 0
+    names = [line.split()[0] for line in out.splitlines()]
+    assert {"cluster-2opt", "greedy"} <= set(names)
+
+
+def test_generate_reads_back(tmp_path, capsys):
+    path = tmp_path / "g.vrp"
+    code, _, _ = run_cli(
+        capsys,
+        "generate",
+        "--sites",
+        "12",
+        "--robots",
+        "2",
+        "--budget",
+        "300",
+        "--seed",
+        "5",
+        "-o",
+        str(path),
+    )
+    assert code == 0
+    from mrta_opt import load_instance
+    from mrta_opt.generate import paper_instance
+
+    inst, ref = load_instance(path), paper_instance(sites=12, robots=2, budget=300, seed=5)
+    assert inst.n_sites == 12 and inst.n_robots == 2 and list(inst.budgets) == [300, 300]
+    assert (inst.cost == ref.cost).all() and (inst.coords == ref.coords).all()
+
+
+def test_bundled_paper_files_match_the_generator():
+    from mrta_opt import load_instance
+    from mrta_opt.generate import paper_instance
+
+    for seed in range(10):
+        inst = load_instance(INSTANCES / f"paper-s{seed}.vrp")
+        assert (inst.coords == paper_instance(seed=seed).coords).all()
+        assert inst.coords[inst.depot].tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["solve", "no/such/file.vrp"], "file not found"),
+        (["solve", PAPER, "--robots", "0"], "robots"),
+        (["solve", PAPER, "--budget", "-5"], "budget"),
+        (["solve", PAPER, "--budget", "50"], "infeasible"),
+        (["solve", PAPER, "--solver", "nope"], "unknown solver 'nope'"),
+        (["solve", PAPER, "-O", "colour=red"], "unknown option"),
+        (["solve", PAPER, "--time-limit", "-1"], "time_limit"),
+        (["solve", PAPER, "--budget", "abc"], "budget"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(args, field, capsys):
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse rejects a malformed value before main's own checks
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], err
+    assert "Traceback" not in err
+
+
+def test_console_script_runs_as_a_process(tmp_path):
+    bad = tmp_path / "bad.tsp"
+    bad.write_text(
+        "NAME : bad\nDIMENSION : 3\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
+        "1 0 0\n2 1 x\n3 2 2\nEOF\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "mrta_opt.cli", "solve", str(bad)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert (
+        proc.stderr.count("\n") == 1 and "bad.tsp" in proc.stderr and "Traceback" not in proc.stderr
+    )
