@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import os
 import sys
 from collections.abc import Sequence
 
@@ -88,8 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("generate", help="write an instance of the paper's scenario")
     g.add_argument("--sites", type=int, default=49)
     g.add_argument("--robots", type=int, default=4)
-    g.add_argument("--budget", type=float, default=500.0)
+    g.add_argument("--budget", type=float, help="route budget (default 500; none on a --map)")
     g.add_argument("--size", type=float, default=100.0, help="side of the square")
+    g.add_argument("--map", help="put the depot and sites on free cells of this MovingAI map")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("-o", "--output", required=True, help="the .vrp file to write")
     return parser
@@ -147,19 +149,29 @@ def cmd_solvers(_: argparse.Namespace) -> int:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from .generate import paper_instance
+    from .generate import grid_instance, paper_instance
 
-    inst = paper_instance(
-        sites=args.sites, robots=args.robots, budget=args.budget, seed=args.seed, size=args.size
-    )
-    comment = (
-        f"mrta-opt generate --sites {args.sites} --robots {args.robots} --budget "
-        f"{args.budget:g} --size {args.size:g} --seed {args.seed}; uniform in "
-        f"[0,{args.size:g}]^2, depot (0,0), numpy default_rng"
-    )
-    tsplib.write(inst, args.output, comment=comment)
+    flags = f"--sites {args.sites} --robots {args.robots} --seed {args.seed}"
+    if args.budget is not None:
+        flags += f" --budget {args.budget:g}"
+    if args.map:
+        inst = grid_instance(args.map, args.sites, args.robots, args.budget, args.seed)
+        grid_map = os.path.relpath(args.map, start=os.path.dirname(os.path.abspath(args.output)))
+        comment = (
+            f"mrta-opt generate --map {grid_map} {flags}; random free cells, numpy default_rng"
+        )
+        tsplib.write(inst, args.output, comment=comment, grid_map=grid_map)
+    else:
+        budget = 500.0 if args.budget is None else args.budget
+        inst = paper_instance(args.sites, args.robots, budget, args.seed, args.size)
+        comment = (
+            f"mrta-opt generate {flags} --size {args.size:g}; uniform in [0,{args.size:g}]^2, "
+            "depot (0,0), numpy default_rng"
+        )
+        tsplib.write(inst, args.output, comment=comment)
     print(
-        f"wrote {args.output}: {inst.n_sites} sites, {inst.n_robots} robots, budget {args.budget:g}"
+        f"wrote {args.output}: {inst.n_sites} sites, {inst.n_robots} robots, "
+        f"budget {_budget_text(inst.budgets)}"
     )
     return 0
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InstanceError
+from .grid import random_cells, read_map, shortest_paths
 from .instance import Instance
 from .io.tsplib import distance_matrix
 
@@ -40,4 +41,29 @@ def paper_instance(
         if (sites, robots, budget, size) == (49, 4, 500.0, 100.0)
         else f"uniform-n{sites}-m{robots}-s{seed}",
         edge_weight_type="EXACT_2D",
+    )
+
+
+def grid_instance(
+    map_path: str,
+    sites: int = 49,
+    robots: int = 4,
+    budget: float | None = None,
+    seed: int = 0,
+) -> Instance:
+    """Depot and ``sites`` sites on distinct random free cells of a MovingAI map (its largest
+    connected region), drawn by ``numpy.random.default_rng(seed)``; costs are shortest paths
+    around the obstacles, and the paths are kept."""
+    free = read_map(map_path)
+    cells = random_cells(free, sites + 1, np.random.default_rng(seed))
+    cost, paths = shortest_paths(free, cells)
+    stem = str(map_path).rsplit("/", 1)[-1].removesuffix(".map")
+    return Instance(
+        cost=cost,
+        coords=cells.astype(float),
+        paths=paths,
+        n_robots=robots,
+        budgets=budget,
+        name=f"{stem}-n{sites}-m{robots}-s{seed}",
+        edge_weight_type="GRID",
     )

@@ -100,7 +100,7 @@ def count_crossings(instance: Instance, routes: list[list[int]]) -> int:
 
 
 def crossing_pairs(instance: Instance, routes: list[list[int]]) -> list[tuple[int, int]]:
-    """Indices ``(a, b)`` into :func:`route_segments` of the segment pairs that count as crossings."""
+    """Index pairs ``(a, b)`` into :func:`route_segments` of the segments that cross."""
     p, q, robot, p_node, q_node = route_segments(instance, routes)
     a, b = _candidate_pairs(p, q, robot)
     if a.size == 0:

@@ -151,3 +151,35 @@ def test_console_script_runs_as_a_process(tmp_path):
     assert (
         proc.stderr.count("\n") == 1 and "bad.tsp" in proc.stderr and "Traceback" not in proc.stderr
     )
+
+
+GOOD = "NAME : t\nDIMENSION : 3\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n1 0 0\n2 3 4\n3 6 0\nEOF\n"
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        (GOOD.replace("NAME : t", "NAME : t\nCOLOUR : red"), "COLOUR"),
+        (GOOD.replace("EUC_2D", "SPHERE_3D"), "EDGE_WEIGHT_TYPE"),
+        (GOOD.replace("DIMENSION : 3", "DIMENSION : 4"), "DIMENSION"),
+        (GOOD.replace("2 3 4", "2 3 four"), "four"),
+        (GOOD.replace("NAME : t", "NAME : t\nVEHICLES : 0"), "VEHICLES"),
+        (GOOD.replace("NAME : t", "NAME : t\nDISTANCE : -1"), "DISTANCE"),
+    ],
+)
+def test_malformed_file_is_one_line_naming_file_and_field(tmp_path, capsys, text, field):
+    path = tmp_path / "bad.vrp"
+    path.write_text(text)
+    code, _, err = run_cli(capsys, "solve", str(path))
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert "bad.vrp" in err and field in err, err
+
+
+def test_good_file_solves(tmp_path, capsys):
+    path = tmp_path / "good.tsp"
+    path.write_text(GOOD)
+    code, out, _ = run_cli(capsys, "solve", str(path), "--robots", "2", "--solver", "greedy")
+    assert code == 0
+    # robots take turns: robot 0 to (3,4) (distance 5), robot 1 to (6,0) (distance 6)
+    assert "total cost 22" in out  # 5 + 5 and 6 + 6

@@ -7,7 +7,10 @@ Distances follow TSPLIB95 exactly (see ``shared/reference/TSPLIB-NOTES.md``):
 * ``CEIL_2D``, ``FLOOR_2D``, ``ATT``, ``MAN_2D``, ``MAX_2D`` as in TSPLIB95;
 * ``GEO`` truncates the degrees (the document's ``nint`` there is a known erratum) and uses
   ``PI = 3.141592`` and ``RRR = 6378.388``;
-* ``EXACT_2D`` (an LKH-3 extension) is the unrounded float ``sqrt(dx² + dy²)``.
+* ``EXACT_2D`` (an LKH-3 extension) is the unrounded float ``sqrt(dx² + dy²)``;
+* ``GRID`` (ours) is the shortest 8-connected path on the MovingAI map named by ``GRID_MAP``
+  (a path relative to the instance file), between the cells given as ``column row`` in
+  ``NODE_COORD_SECTION``; the paths are kept (see :mod:`mrta_opt.grid`).
 
 CVRPLIB's ``VEHICLES``, ``DISTANCE`` and ``SERVICE_TIME`` become the fleet size, the budget of
 every robot and the service time of every site. ``CAPACITY`` and ``DEMAND_SECTION`` are read and
@@ -58,6 +61,7 @@ KEYWORDS = frozenset(
         "DISTANCE",
         "SERVICE_TIME",
         "VEHICLES",
+        "GRID_MAP",
     }
 )
 SECTIONS = frozenset(
@@ -489,8 +493,8 @@ def read(
     weight_type = specs.get("EDGE_WEIGHT_TYPE")
     if weight_type is None:
         raise InstanceError(f"{path}: EDGE_WEIGHT_TYPE: missing")
-    if weight_type != "EXPLICIT" and weight_type not in COORD_TYPES:
-        known = ", ".join(["EXPLICIT", *COORD_TYPES])
+    if weight_type not in ("EXPLICIT", "GRID") and weight_type not in COORD_TYPES:
+        known = ", ".join(["EXPLICIT", "GRID", *COORD_TYPES])
         raise InstanceError(
             f"{path}: EDGE_WEIGHT_TYPE: unknown type {weight_type!r} (known: {known})"
         )
@@ -515,8 +519,21 @@ def read(
         if coords is None:
             node_ids, coords = display_ids, display
 
+    paths = None
+    if ("GRID_MAP" in specs) != (weight_type == "GRID"):
+        raise InstanceError(f"{path}: GRID_MAP: needed with EDGE_WEIGHT_TYPE GRID, and only then")
     if weight_type == "EXPLICIT":
         cost = _edge_weights(path, specs, sections.get("EDGE_WEIGHT_SECTION"), n)
+    elif weight_type == "GRID":
+        if coords is None or "NODE_COORD_SECTION" not in sections:
+            raise InstanceError(f"{path}: NODE_COORD_SECTION: missing (GRID needs the node cells)")
+        from ..grid import read_map, shortest_paths
+
+        free = read_map(Path(path).parent / str(specs["GRID_MAP"]))
+        try:
+            cost, paths = shortest_paths(free, coords)
+        except InstanceError as exc:
+            raise InstanceError(f"{path}: NODE_COORD_SECTION: {exc}") from None
     else:
         if "EDGE_WEIGHT_SECTION" in sections:
             raise InstanceError(
@@ -561,6 +578,7 @@ def read(
             n_robots=robots if robots is not None else (1 if file_robots is None else file_robots),
             budgets=budget if budget is not None else file_budget,
             coords=coords,
+            paths=paths,
             service_times=service,
             allow_idle=bool(allow_idle) if allow_idle is not None else False,
             name=name,
@@ -637,14 +655,16 @@ def _spec_value(field: str, value: str) -> str:
     return value
 
 
-def write(instance: Instance, path: PathLike, comment: str | None = None) -> None:
+def write(
+    instance: Instance, path: PathLike, comment: str | None = None, grid_map: str | None = None
+) -> None:
     """Write ``instance`` as a CVRPLIB-style file that :func:`read` reads back unchanged.
 
     Coordinates are written with ``repr()`` so floats round-trip exactly. The weights are the
     instance's coordinate ``edge_weight_type`` when that reproduces :attr:`Instance.cost`
     exactly, else ``EXPLICIT`` / ``FULL_MATRIX`` (coordinates then go to
     ``DISPLAY_DATA_SECTION``). ``allow_idle``, ``speed`` and ``paths`` are not file data and are
-    not written.
+    not written. A ``GRID`` instance needs ``grid_map``, the map's path relative to ``path``.
 
     Raises
     ------
@@ -678,7 +698,12 @@ def write(instance: Instance, path: PathLike, comment: str | None = None) -> Non
     if comment is not None:
         lines.append(f"COMMENT : {_spec_value('comment', comment)}")
     lines += ["TYPE : CVRP", f"DIMENSION : {n}"]
-    if coordinate_type:
+    if inst.edge_weight_type == "GRID":
+        if grid_map is None:
+            raise InstanceError("GRID_MAP: a grid instance is written with the map it is on")
+        coordinate_type = True
+        lines += ["EDGE_WEIGHT_TYPE : GRID", f"GRID_MAP : {_spec_value('grid_map', grid_map)}"]
+    elif coordinate_type:
         lines.append(f"EDGE_WEIGHT_TYPE : {inst.edge_weight_type}")
     else:
         lines += ["EDGE_WEIGHT_TYPE : EXPLICIT", "EDGE_WEIGHT_FORMAT : FULL_MATRIX"]

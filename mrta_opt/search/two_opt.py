@@ -13,7 +13,7 @@ import numpy as np
 
 
 def nearest_neighbour_tour(depot: int, nodes: np.ndarray, cost: np.ndarray) -> np.ndarray:
-    """Closed tour ``[depot, ..., depot]`` visiting ``nodes`` by nearest neighbour from the depot."""
+    """Closed tour ``[depot, ..., depot]`` through ``nodes``, nearest neighbour first."""
     left = list(int(v) for v in nodes)
     tour = [depot]
     while left:

@@ -184,7 +184,7 @@ def repair_budgets(
         if best is None:
             return None, (
                 f"budget: robot {k}'s route needs length {instance.route_length(routes[k]):.6g} "
-                f"> budget {budgets[k]:.6g}, and no site can move to another robot within its budget"
+                f"> budget {budgets[k]:.6g}, and no site can move to a robot with budget to spare"
             )
         _, pos, q, at = best
         site = routes[k].pop(pos)

@@ -104,7 +104,7 @@ def option_names(name: str) -> list[str]:
 
 
 def make(name: str, **options: Any) -> Solver:
-    """Construct the solver ``name`` with ``options``; unknown options are a :class:`SolverError`."""
+    """Construct solver ``name`` with ``options``; an unknown option is a :class:`SolverError`."""
     factory = get(name)
     known = option_names(name)
     unknown = sorted(set(options) - set(known))

@@ -18,14 +18,9 @@ from mrta_opt.io.tsplib import distance_matrix, explicit_matrix, read, read_tour
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "tests" / "data"
 INSTANCES = REPO / "instances"
-# In CI the repository is cloned beside `shared/`; the reference files are not part of the repo.
-REFERENCE = REPO.parent / "shared" / "reference"
-TSPLIB = REFERENCE / "tsplib"
-CVRPLIB = REFERENCE / "cvrplib"
-
-needs_reference = pytest.mark.skipif(
-    not REFERENCE.is_dir(), reason=f"reference files not found at {REFERENCE} (../shared/reference)"
-)
+# Copies of the reference TSPLIB / CVRPLIB files (sources in their SOURCES.md).
+TSPLIB = DATA / "tsplib"
+CVRPLIB = DATA / "cvrplib"
 
 
 def tour_length(inst: Instance, tour: list[int]) -> float:
@@ -49,8 +44,6 @@ def coord_file(coords: list[tuple[float, float]], edge_weight_type: str) -> str:
 
 # -- real instances -----------------------------------------------------------------------------
 def _optima_with_tours() -> list[tuple[str, int]]:
-    if not TSPLIB.is_dir():
-        return []
     with open(TSPLIB / "optima.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     return [
@@ -60,7 +53,6 @@ def _optima_with_tours() -> list[tuple[str, int]]:
     ]
 
 
-@needs_reference
 @pytest.mark.parametrize(("name", "optimum"), _optima_with_tours())
 def test_optimal_tour_has_published_length(name: str, optimum: int) -> None:
     inst = read(TSPLIB / f"{name}.tsp")
@@ -69,7 +61,6 @@ def test_optimal_tour_has_published_length(name: str, optimum: int) -> None:
     assert tour_length(inst, tour) == optimum
 
 
-@needs_reference
 def test_reference_has_tour_files() -> None:
     # Guards the parametrisation above against silently collecting nothing.
     assert len(_optima_with_tours()) == 9
@@ -234,7 +225,6 @@ def test_explicit_with_display_data(tmp_path: Path) -> None:
 
 
 # -- CVRPLIB files, depots and fleet ------------------------------------------------------------
-@needs_reference
 def test_cmt1_without_vehicles_or_distance() -> None:
     inst = read(CVRPLIB / "CMT1.vrp")
     assert inst.name == "CMT1" and inst.n_nodes == 51 and inst.depot == 0
@@ -243,7 +233,6 @@ def test_cmt1_without_vehicles_or_distance() -> None:
     assert not inst.service_times.any()
 
 
-@needs_reference
 def test_cmt6_distance_and_service_time() -> None:
     inst = read(CVRPLIB / "CMT6.vrp")
     assert inst.n_nodes == 51 and inst.depot == 0 and inst.node_ids[0] == 1
@@ -252,7 +241,6 @@ def test_cmt6_distance_and_service_time() -> None:
     assert (inst.service_times[1:] == 10).all()
 
 
-@needs_reference
 def test_cmt6_arguments_override_file() -> None:
     inst = read(CVRPLIB / "CMT6.vrp", robots=6, budget=250, allow_idle=True)
     assert inst.n_robots == 6
@@ -261,7 +249,6 @@ def test_cmt6_arguments_override_file() -> None:
     assert (inst.service_times[1:] == 10).all()
 
 
-@needs_reference
 def test_cmt_euc_2d_is_rounded_like_tsplib() -> None:
     # The convention, made explicit: EUC_2D means TSPLIB's nint. CMT's best-known values use
     # unrounded distances, which the same coordinates give under EXACT_2D.

@@ -41,10 +41,12 @@ def test_kmeans_settings_and_trace_are_the_papers():
     assert (solver.max_iter, solver.tol, solver.init) == (100, 1e-4, "random")
     res = solve(uniform(49, 1, n_robots=4, budgets=500), solver="cluster-2opt", seed=1)
     inertia = res.trace["kmeans_inertia"]
-    assert len(inertia) >= 1 and all(b <= a + 1e-9 for a, b in zip(inertia, inertia[1:]))
+    assert len(inertia) >= 1 and all(
+        b <= a + 1e-9 for a, b in zip(inertia, inertia[1:], strict=False)
+    )
     for k in range(4):  # 2-opt costs per robot fall with every move, to the final route cost
         series = res.trace[f"two_opt_cost_{k}"]
-        assert all(b < a for a, b in zip(series, series[1:]))
+        assert all(b < a for a, b in zip(series, series[1:], strict=False))
     finals = sorted(res.trace[f"two_opt_cost_{k}"][-1] for k in range(4))
     assert finals == pytest.approx(sorted(res.route_costs))
 
@@ -134,4 +136,7 @@ def test_per_robot_budgets_respected():
     for solver in HEURISTICS:
         res = solve(inst, solver=solver)
         if res.solution is not None:
-            assert all(L <= b + 1e-9 for L, b in zip(res.metrics.route_lengths, [400, 250, 300]))
+            assert all(
+                L <= b + 1e-9
+                for L, b in zip(res.metrics.route_lengths, [400, 250, 300], strict=True)
+            )
