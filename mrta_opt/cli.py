@@ -83,6 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sol", help="write the routes in CVRPLIB .sol format")
     s.add_argument("--plot", help="write a plot of the routes (PNG, PDF, SVG)")
     s.add_argument("--plot-trace", help="write a plot of the search trace")
+    s.add_argument(
+        "--safety-radius",
+        type=float,
+        help="also check time-parameterised conflicts: robots closer than this at "
+        "the same time (moving at the instance's speed)",
+    )
 
     sub.add_parser("solvers", help="list the registered solvers")
 
@@ -123,6 +129,20 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if result.solution is None:
         print(f"mrta-opt: {args.solver} found no solution: {result.message}", file=sys.stderr)
         return EXIT_NO_SOLUTION
+    if args.safety_radius is not None:
+        from .conflicts import find_conflicts
+
+        if instance.coords is None:
+            raise InputError(f"--safety-radius: instance {instance.name} has no coordinates")
+        if not args.safety_radius > 0:
+            raise InputError(f"--safety-radius: must be > 0, got {args.safety_radius}")
+        found = find_conflicts(instance, result.solution, radius=args.safety_radius)
+        print(f"conflicts within {args.safety_radius:g} at the same time: {len(found)}")
+        for c in found[:10]:
+            print(
+                f"  robots {c.a} and {c.b}: {c.start:.1f}-{c.end:.1f} s, closest "
+                f"{c.distance:.2f} near ({c.point[0]:.1f}, {c.point[1]:.1f})"
+            )
     if args.sol:
         results_io.write_sol(instance, result, args.sol)
     if args.plot or args.plot_trace:

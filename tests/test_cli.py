@@ -183,3 +183,12 @@ def test_good_file_solves(tmp_path, capsys):
     assert code == 0
     # robots take turns: robot 0 to (3,4) (distance 5), robot 1 to (6,0) (distance 6)
     assert "total cost 22" in out  # 5 + 5 and 6 + 6
+
+
+def test_safety_radius_reports_conflicts(capsys):
+    code, out, _ = run_cli(capsys, "solve", PAPER, "--safety-radius", "2")
+    assert code == 0
+    line = next(s for s in out.splitlines() if s.startswith("conflicts within 2"))
+    assert int(line.rsplit(":", 1)[1]) >= 0
+    code, _, err = run_cli(capsys, "solve", PAPER, "--safety-radius", "0")
+    assert code == 2 and "--safety-radius" in err
