@@ -60,7 +60,8 @@ class LinearModel:
     def n_vars(self) -> int:
         return len(self.lb)
 
-    def add_vars(self, count: int, lb: float, ub: float, integer: bool, obj, prefix: str) -> np.ndarray:
+    def add_vars(self, count: int, lb: float, ub: float, integer: bool, obj,
+                 prefix: str) -> np.ndarray:
         """Add ``count`` variables; returns their indices."""
         start = self.n_vars
         obj = np.broadcast_to(np.asarray(obj, dtype=float), (count,))
@@ -87,6 +88,8 @@ class Formulation(Protocol):
     """What a solver needs from a formulation."""
 
     model: LinearModel
+    #: ``"two_index"`` or ``"three_index"``.
+    name: str
     #: True when integral points of ``model`` may still violate lazy constraints.
     has_lazy: bool
 

@@ -29,6 +29,7 @@ from .two_index import budget_tol
 class ThreeIndex:
     """Three-index model of ``instance`` (see the module docstring)."""
 
+    name = "three_index"
     has_lazy = False
 
     def __init__(self, instance: Instance) -> None:
@@ -41,7 +42,8 @@ class ThreeIndex:
         ii, jj = np.nonzero(~np.eye(n, dtype=bool))
         self.arc_i, self.arc_j = ii, jj
         self.idx = np.full((m, n, n), -1, dtype=int)
-        sp = shortest_path(length, method="FW", directed=True) if np.isfinite(inst.budgets).any() else None
+        bounded = np.isfinite(inst.budgets).any()
+        sp = shortest_path(length, method="FW", directed=True) if bounded else None
         for k in range(m):
             v = model.add_vars(len(ii), 0, 1, True, c[ii, jj], f"x{k}_")
             self.idx[k, ii, jj] = v

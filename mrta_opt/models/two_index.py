@@ -39,6 +39,7 @@ def budget_tol(budget: float) -> float:
 class TwoIndex:
     """Two-index model of ``instance`` (see the module docstring)."""
 
+    name = "two_index"
     has_lazy = True
 
     def __init__(self, instance: Instance) -> None:
@@ -209,8 +210,11 @@ class TwoIndex:
                     out.append(self._route_cut(r))
         return out
 
-    def fractional_cuts(self, x: np.ndarray, limit: int = 50) -> list[Row]:
-        """Subtour (and, for small sets, budget) cuts violated by a fractional ``x``."""
+    def fractional_cuts(self, x: np.ndarray, limit: int = 50, min_cut: bool = True) -> list[Row]:
+        """Subtour (and, for small sets, budget) cuts violated by a fractional ``x``.
+
+        ``min_cut=False`` skips the maximum flows (components of the support graph only).
+        """
         n, d = self.instance.n_nodes, self.depot
         w = np.concatenate([x[self.x], x[self.xd] + 2 * x[self.y]])
         i = np.concatenate([self.ea, np.full(len(self.sites), d)])
@@ -219,7 +223,7 @@ class TwoIndex:
         i, j, w = i[keep], j[keep], w[keep]
         label = cuts.components(n, i, j)
         sets = [np.flatnonzero(label == lab) for lab in np.unique(label) if lab != label[d]]
-        if not sets:
+        if not sets and min_cut:
             sets = cuts.depot_min_cuts(n, i, j, w, d, self.sites, 2.0 - 1e-4, limit=limit)
         out = []
         for S in sets:

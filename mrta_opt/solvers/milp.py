@@ -123,7 +123,8 @@ class _MathOpt:
         from ortools.math_opt.python import mathopt
 
         self.mathopt = mathopt
-        self.solver_type = mathopt.SolverType.GSCIP if backend == "scip" else mathopt.SolverType.HIGHS
+        types = mathopt.SolverType
+        self.solver_type = types.GSCIP if backend == "scip" else types.HIGHS
         self.callbacks = backend == "scip"
         self.threads, self.rel_gap, self.verbose = threads, rel_gap, verbose
         self.model = mo = mathopt.Model(name=model.name)
@@ -151,7 +152,8 @@ class _MathOpt:
             for v, c in self._terms(r).items():
                 ct.set_coefficient(v, c)
 
-    def solve(self, time_limit: float, hint: np.ndarray | None = None, lazy=None) -> _Outcome:
+    def solve(self, time_limit: float, hint: np.ndarray | None = None, lazy=None,
+              user_cuts=None) -> _Outcome:
         mo = self.mathopt
         params = mo.SolveParameters(
             time_limit=datetime.timedelta(seconds=max(time_limit, 0.01)),
@@ -166,22 +168,34 @@ class _MathOpt:
                 variable_values={v: float(h) for v, h in zip(self.vars, hint, strict=True)}))
         kwargs = {}
         if lazy is not None:
-            vars_ = self.vars
+            position = {v: i for i, v in enumerate(self.vars)}
+            n_vars = len(self.vars)
+
+            def dense(values) -> np.ndarray:
+                x = np.zeros(n_vars)
+                for v, val in values.items():
+                    x[position[v]] = val
+                return x
 
             def callback(data):
                 res = mo.CallbackResult()
-                sol = data.solution
-                if sol is None:
+                if data.solution is None:
                     return res
-                x = np.fromiter((sol[v] for v in vars_), float, len(vars_))
-                for r in lazy(x):
+                if data.event == mo.Event.MIP_SOLUTION:
+                    rows, is_lazy = lazy(dense(data.solution)), True
+                else:
+                    rows, is_lazy = user_cuts(dense(data.solution)), False
+                for r in rows:
                     res.generated_constraints.append(mo.GeneratedConstraint(
-                        terms=self._terms(r), lower_bound=r.lo, upper_bound=r.hi, is_lazy=True))
+                        terms=self._terms(r), lower_bound=r.lo, upper_bound=r.hi, is_lazy=is_lazy))
                 return res
 
+            sparse = mo.SparseVectorFilter(skip_zero_values=True)
+            events = {mo.Event.MIP_SOLUTION} | ({mo.Event.MIP_NODE} if user_cuts else set())
             kwargs = dict(
-                callback_reg=mo.CallbackRegistration(events={mo.Event.MIP_SOLUTION},
-                                                     add_lazy_constraints=True),
+                callback_reg=mo.CallbackRegistration(
+                    events=events, add_lazy_constraints=True, add_cuts=user_cuts is not None,
+                    mip_solution_filter=sparse, mip_node_filter=sparse),
                 cb=callback,
             )
         result = mo.solve(self.model, self.solver_type, params=params, model_params=model_params,
@@ -203,6 +217,10 @@ def _backend(model: LinearModel, backend: str, threads: int, rel_gap: float, ver
     if backend == "cbc":
         return _Cbc(model, threads, rel_gap, verbose=verbose)
     return _MathOpt(model, backend, threads, rel_gap, verbose=verbose)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool)
 
 
 # -- the solver --------------------------------------------------------------------------------
@@ -230,6 +248,8 @@ class MilpSolver(BaseSolver):
         ``None``.
     root_cuts
         Cut rounds on the LP relaxation before branching (0 disables).
+    node_cuts
+        With SCIP, also separate subtour and budget cuts at fractional branch-and-bound nodes.
     max_vars
         Largest model (number of variables) to build; bigger raises :class:`SolverError`.
     verbose
@@ -245,6 +265,7 @@ class MilpSolver(BaseSolver):
     rel_gap: float = 0.0
     warm_start: str | None = "cluster-2opt"
     root_cuts: int = 50
+    node_cuts: bool = False
     max_vars: int = 200_000
     verbose: bool = False
 
@@ -255,7 +276,7 @@ class MilpSolver(BaseSolver):
         if self.formulation not in FORMULATIONS:
             raise SolverError(f"formulation: unknown formulation {self.formulation!r}; choose "
                               f"from {', '.join(FORMULATIONS)}")
-        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 1:
+        if not _is_int(self.threads) or self.threads < 1:
             raise SolverError(f"threads: must be an integer >= 1, got {self.threads!r}")
         if isinstance(self.rel_gap, bool) or not isinstance(self.rel_gap, int | float) or not (
                 0 <= self.rel_gap < 1):
@@ -263,9 +284,9 @@ class MilpSolver(BaseSolver):
         if self.warm_start not in WARM_STARTS:
             raise SolverError(f"warm_start: must be 'cluster-2opt', 'greedy' or None, got "
                               f"{self.warm_start!r}")
-        if isinstance(self.root_cuts, bool) or not isinstance(self.root_cuts, int) or self.root_cuts < 0:
+        if not _is_int(self.root_cuts) or self.root_cuts < 0:
             raise SolverError(f"root_cuts: must be an integer >= 0, got {self.root_cuts!r}")
-        if isinstance(self.max_vars, bool) or not isinstance(self.max_vars, int) or self.max_vars < 1:
+        if not _is_int(self.max_vars) or self.max_vars < 1:
             raise SolverError(f"max_vars: must be an integer >= 1, got {self.max_vars!r}")
 
     # -- formulation ----------------------------------------------------------------------------
@@ -386,7 +407,12 @@ class MilpSolver(BaseSolver):
             added.extend(found)
             return found
 
-        out = backend.solve(self._limit(ctx), hint, lazy=lazy)
+        cut = None
+        if self.node_cuts:
+            def cut(x: np.ndarray) -> list[Row]:
+                return form.fractional_cuts(x, limit=20, min_cut=False)
+
+        out = backend.solve(self._limit(ctx), hint, lazy=lazy, user_cuts=cut)
         if out.kind == "infeasible":
             if state["routes"] is None:
                 state["infeasible"] = True

@@ -6,39 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from bruteforce import brute_force
+from bruteforce import brute_force, random_instance
 
 from mrta_opt.instance import Instance
 from mrta_opt.models import ThreeIndex, TwoIndex
 from mrta_opt.result import Status
 from mrta_opt.solvers import make
-
-
-def random_instance(seed: int) -> Instance:
-    """<= 8 sites, m = 1..3, Euclidean or explicit, budgets loose / binding, idle on / off."""
-    rng = np.random.default_rng(seed)
-    n_sites = int(rng.integers(3, 9))
-    m = int(rng.integers(1, 4))
-    allow_idle = bool(seed % 2)
-    coords = None
-    if seed % 3 == 2:  # explicit random symmetric matrix (not metric in general)
-        a = rng.integers(1, 100, size=(n_sites + 1, n_sites + 1)).astype(float)
-        cost = np.triu(a, 1) + np.triu(a, 1).T
-    else:
-        coords = rng.uniform(0, 100, size=(n_sites + 1, 2))
-        cost = np.hypot(*(coords[:, None] - coords[None]).transpose(2, 0, 1))
-        if seed % 5 == 0:
-            cost = np.floor(cost + 0.5)
-    depot_trip = 2 * cost[0, 1:].max()
-    mode = seed % 4
-    if mode == 0:
-        budget = None
-    else:  # binding: between the farthest out-and-back trip and a fraction of one tour
-        tour, _ = brute_force(Instance(cost=cost, n_robots=1))
-        budget = max(depot_trip * (1.0 + 0.05 * mode), tour * (0.35 + 0.15 * mode) / m * 1.5)
-    return Instance(cost=cost, coords=coords, n_robots=m, budgets=budget, allow_idle=allow_idle,
-                    name=f"rand{seed}")
-
 
 SEEDS = list(range(56))
 
