@@ -79,6 +79,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="a solver option (repeatable)",
     )
+    s.add_argument(
+        "--bound-time",
+        type=float,
+        default=5.0,
+        metavar="SECONDS",
+        help="time for a lower bound (so the gap is known) when the solver gives "
+        "none; 0 skips it (default 5)",
+    )
     s.add_argument("--output", help="write the result as JSON")
     s.add_argument("--sol", help="write the routes in CVRPLIB .sol format")
     s.add_argument("--plot", help="write a plot of the routes (PNG, PDF, SVG)")
@@ -115,7 +123,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
         if getattr(args, key) is not None:
             options[key] = getattr(args, key)
     solver = solvers.make(args.solver, **options)
-    result = solvers.run(instance, solver, seed=args.seed, time_limit=args.time_limit)
+    if args.bound_time < 0:
+        raise InputError(f"--bound-time: must be >= 0 seconds, got {args.bound_time}")
+    result = solvers.run(
+        instance, solver, seed=args.seed, time_limit=args.time_limit, bound=args.bound_time or None
+    )
     print(
         f"instance {instance.name}: {instance.n_sites} sites, {instance.n_robots} robots, "
         f"budget {_budget_text(instance.budgets)}"

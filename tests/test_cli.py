@@ -192,3 +192,16 @@ def test_safety_radius_reports_conflicts(capsys):
     assert int(line.rsplit(":", 1)[1]) >= 0
     code, _, err = run_cli(capsys, "solve", PAPER, "--safety-radius", "0")
     assert code == 2 and "--safety-radius" in err
+
+
+def test_gap_comes_with_a_bound_unless_skipped(tmp_path, capsys):
+    out_json = tmp_path / "o.json"
+    code, _, _ = run_cli(capsys, "solve", PAPER, "--output", str(out_json))
+    record = json.loads(out_json.read_text())
+    assert code == 0 and 0 < record["lower_bound"] <= record["total_cost"]
+    assert record["gap"] == pytest.approx(1 - record["lower_bound"] / record["total_cost"])
+    # the proven optimum of paper-s0 lies between the bound and the heuristic's cost
+    assert record["lower_bound"] <= 721.7544 <= record["total_cost"]
+    code, _, _ = run_cli(capsys, "solve", PAPER, "--output", str(out_json), "--bound-time", "0")
+    record = json.loads(out_json.read_text())
+    assert record["lower_bound"] is None and record["gap"] is None

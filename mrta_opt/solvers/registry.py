@@ -130,11 +130,15 @@ def run(
     seed: int = 0,
     time_limit: float | None = None,
     progress: Progress | None = None,
+    bound: float | None = None,
     **options: Any,
 ) -> Result:
     """Solve ``instance`` with a registered solver (by name) or a solver object.
 
-    The result is validated and its metrics computed, whatever solver made it.
+    The result is validated and its metrics computed, whatever solver made it. With ``bound``
+    (seconds), a solution that came without a lower bound gets one from
+    :func:`mrta_opt.bounds.lower_bound` within that time, so its gap can be stated; the bound's
+    time is not part of ``runtime_s``.
     """
     if isinstance(solver, str):
         solver = make(solver, **options)
@@ -145,4 +149,8 @@ def run(
         result.solver = getattr(solver, "name", type(solver).__name__)
     if result.seed is None:
         result.seed = seed
+    if bound and result.solution is not None and result.lower_bound is None:
+        from ..bounds import lower_bound
+
+        result.lower_bound = lower_bound(instance, time_limit=bound)
     return finalize(instance, result)
