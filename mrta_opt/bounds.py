@@ -1,13 +1,42 @@
 """Cheap lower bounds on the optimal total cost, for instances too large to prove.
 
-:func:`lower_bound` solves the LP relaxation of the two-index formulation (depot degree ``2m``,
-or ``2..2m`` with idle robots allowed) with GLOP, adding subtour cuts ``x(δ(S)) >= 2`` found by
-connected components and depot minimum cuts, and budget cuts ``x(δ(S)) >= 4`` for small site sets
-one robot cannot serve, round after round until none is violated or time runs out. Every
-completed LP is a valid bound: the cuts only remove points that are not solutions.
+Two bounds, both valid for every instance (budgets, idle robots, asymmetric costs):
 
-Asymmetric costs are bounded through the symmetric matrix ``min(c_ij, c_ji)``; robots with
-different budgets through the largest budget. Both relax the problem, so the bound stays valid.
+- :func:`lp_bound` solves the LP relaxation of the two-index formulation (depot degree ``2m``,
+  or ``2..2m`` with idle robots allowed) with GLOP, adding subtour cuts ``x(δ(S)) >= 2`` found by
+  connected components and depot minimum cuts, and budget cuts ``x(δ(S)) >= 4`` for small site
+  sets one robot cannot serve, round after round until none is violated or time runs out. Every
+  completed LP is a valid bound: the cuts only remove points that are not solutions. Strong,
+  and it sees budgets, but slow beyond a few hundred sites.
+- :func:`held_karp_bound` is a Held-Karp (Lagrangian 1-tree) bound adapted to ``m`` robots
+  through the depot; it ignores budgets and runs in seconds on thousands of sites.
+
+:func:`lower_bound` computes the LP where it is cheap (at most :data:`LP_MAX_SITES` sites) and
+the Held-Karp bound always, and returns the larger.
+
+**Why the Held-Karp bound is valid.** Remove the depot from a solution with ``k`` non-empty
+routes: what is left is ``k`` vertex-disjoint paths covering the sites (a spanning forest of
+exactly ``k`` components, ``n - k`` edges), plus ``2k`` depot incidences, each at a path end; a
+site is counted twice only if its path is that site alone, so when ``n > k`` at most ``k - 1``
+sites are counted twice. Relaxing to *any* ``k``-component spanning forest plus *any* ``2k`` such
+incidences gives a superset of the solutions, whose minimum splits in two: the cheapest
+``k``-forest is the ``n - k`` lightest edges of a minimum spanning tree (Kruskal stopped early is
+greedy on a truncated graphic matroid, and every MST has the same sorted edge weights), and the
+cheapest incidences are the ``k - 1`` cheapest depot edges twice plus the next two once (all
+``n`` twice when ``n = k``; doubling a cheaper edge in place of two dearer ones never costs
+more). Adding ``Σ π_i (deg_i - 2)`` changes no solution's cost (every site has degree 2), so for
+any penalties ``π`` the minimum of the penalised relaxation is a lower bound; subgradient ascent
+only looks for good ``π``. With idle robots ``k`` ranges over ``1..m`` and the bound takes the
+minimum over ``k``. The reported value is always evaluated on the *complete* graph (dense Prim),
+never on the sparse candidate graph that steers the ascent (an MST of a subgraph can be heavier
+than the true one, which would overstate the bound). The best ``π`` reaches the LP relaxation
+with subtour cuts (the forest polytope is integral); on the paper and TSPLIB instances the two
+agree to 1e-4.
+
+Both bounds use the symmetric matrix ``min(c_ij, c_ji)`` (a directed route costs at least its
+undirected copy under it) and ignore service times; the LP bounds robots with different budgets
+through the largest budget. When every cost is an integer the optimum is one, so the bound is
+rounded up (after subtracting ``1e-9`` relative for floating-point error).
 """
 
 from __future__ import annotations
@@ -17,9 +46,20 @@ import math
 import time
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import minimum_spanning_tree
 
 from .instance import Instance
 from .models import TwoIndex
+
+#: :func:`lower_bound` adds the LP relaxation up to this many sites. Measured (uniform sites, 4
+#: robots, no budget): 100 sites 0.2 s, 200 sites 2.2 s, 300 sites unfinished after 10 s and below
+#: the Held-Karp bound (which takes 0.1-0.2 s at these sizes and equals the LP when it finishes).
+LP_MAX_SITES = 200
+
+#: Up to this many sites the Held-Karp ascent works on the complete graph; above, on the
+#: ``neighbours`` nearest neighbours of each site plus every exact MST found so far.
+COMPLETE_GRAPH_SITES = 40
 
 
 def relaxed_instance(instance: Instance) -> Instance:
@@ -33,8 +73,41 @@ def relaxed_instance(instance: Instance) -> Instance:
     return inst
 
 
-def lower_bound(instance: Instance, time_limit: float = 10.0, rounds: int = 200) -> float:
+def lower_bound(
+    instance: Instance,
+    time_limit: float = 10.0,
+    rounds: int = 200,
+    upper_bound: float | None = None,
+) -> float:
     """A proven lower bound on the optimal total cost of ``instance``.
+
+    The larger of the Held-Karp bound and, for at most :data:`LP_MAX_SITES` sites, the LP
+    relaxation with cuts.
+
+    Parameters
+    ----------
+    instance
+        Any instance.
+    time_limit
+        Seconds for both bounds together.
+    rounds
+        Most cut rounds of the LP.
+    upper_bound
+        The cost of a known solution, if any: it sets the Held-Karp step sizes (never the bound).
+    """
+    start = time.perf_counter()
+    use_lp = instance.n_sites <= LP_MAX_SITES
+    hk_limit = min(time_limit, max(1.0, 0.25 * time_limit)) if use_lp else time_limit
+    bound = held_karp_bound(instance, time_limit=hk_limit, upper_bound=upper_bound)
+    if use_lp:
+        left = time_limit - (time.perf_counter() - start)
+        if left > 0:
+            bound = max(bound, lp_bound(instance, time_limit=left, rounds=rounds))
+    return bound
+
+
+def lp_bound(instance: Instance, time_limit: float = 10.0, rounds: int = 200) -> float:
+    """The LP relaxation of the two-index model with cut rounds (see the module docstring).
 
     Parameters
     ----------
@@ -61,8 +134,9 @@ def lower_bound(instance: Instance, time_limit: float = 10.0, rounds: int = 200)
 
     def add(rows) -> None:
         for r in rows:
-            ct = solver.RowConstraint(-inf if r.lo == -np.inf else r.lo,
-                                      inf if r.hi == np.inf else r.hi, "")
+            ct = solver.RowConstraint(
+                -inf if r.lo == -np.inf else r.lo, inf if r.hi == np.inf else r.hi, ""
+            )
             for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
                 ct.SetCoefficient(xs[i], ct.GetCoefficient(xs[i]) + c)
 
@@ -81,6 +155,259 @@ def lower_bound(instance: Instance, time_limit: float = 10.0, rounds: int = 200)
         if not found:
             break
         add(found)
-    if np.all(instance.cost == np.round(instance.cost)):
-        bound = math.ceil(bound - 1e-6)
-    return float(bound)
+    return _round_up(instance, bound)
+
+
+# -- Held-Karp -----------------------------------------------------------------------------------
+
+
+def held_karp_bound(
+    instance: Instance,
+    time_limit: float = 10.0,
+    iterations: int | None = None,
+    upper_bound: float | None = None,
+    neighbours: int = 10,
+) -> float:
+    """The Held-Karp bound adapted to ``m`` robots through the depot (module docstring).
+
+    Subgradient ascent on the site-degree penalties: with ``upper_bound`` a Polyak step
+    ``λ (U - L) / |g|²`` (``λ`` halved when the bound stalls), else the ascent of LKH (step
+    doubled while the bound rises, then halved period by period), both with the deflected
+    direction ``0.7 g + 0.3 g_prev``.
+
+    Parameters
+    ----------
+    instance
+        Any instance; budgets and service times are ignored, costs symmetrised by ``min``.
+    time_limit
+        Seconds for the ascent (one exact evaluation may finish after it).
+    iterations
+        Most subgradient steps (default 400: the step halves every 20, which converges to
+        about 0.01% of the limit on TSPLIB and uniform instances up to 10,000 sites).
+    upper_bound
+        Cost of a known solution; steers the step sizes only.
+    neighbours
+        Candidate edges per site above :data:`COMPLETE_GRAPH_SITES` sites.
+    """
+    start = time.perf_counter()
+    hk = _HeldKarp(instance, neighbours)
+    value = hk.ascent(start + time_limit, iterations, upper_bound)
+    # the value sums thousands of floats: keep clear of the optimum by far more than their error
+    return _round_up(instance, value - 1e-9 * max(1.0, abs(value)))
+
+
+def _round_up(instance: Instance, bound: float) -> float:
+    if bound > 0 and _integral(instance.cost):
+        bound = math.ceil(bound - 1e-9 * max(1.0, abs(bound)))
+    return float(max(bound, 0.0))
+
+
+def _integral(a: np.ndarray, block: int = 1024) -> bool:
+    return all(
+        np.array_equal(a[i : i + block], np.round(a[i : i + block]))
+        for i in range(0, a.shape[0], block)
+    )
+
+
+def _symmetric_cost(instance: Instance, tile: int = 512) -> np.ndarray:
+    """``min(c, c.T)``, without a copy when ``c`` is already symmetric (checked tile by tile)."""
+    c = instance.cost
+    n = c.shape[0]
+    for a in range(0, n, tile):
+        for b in range(a, n, tile):
+            if not np.array_equal(c[a : a + tile, b : b + tile], c[b : b + tile, a : a + tile].T):
+                return np.minimum(c, c.T)
+    return c
+
+
+class _HeldKarp:
+    """State of one ascent: costs among sites, depot costs, candidate graph, penalties."""
+
+    def __init__(self, instance: Instance, neighbours: int) -> None:
+        self.instance = instance
+        self.cost = _symmetric_cost(instance)
+        self.sites = instance.sites
+        self.n = n = instance.n_sites
+        self.depot_cost = self.cost[instance.depot, self.sites]
+        m = instance.n_robots
+        if instance.allow_idle:
+            self.ks = np.arange(1, min(m, n) + 1)
+        else:  # fewer sites than robots is infeasible; any bound is then valid
+            self.ks = np.array([min(m, n)])
+        self.complete = n <= max(COMPLETE_GRAPH_SITES, neighbours + 1)
+        self.neighbours = neighbours
+        self.edges = np.empty((0, 2), dtype=np.int64)
+        if self.complete:
+            self._set_edges(np.c_[np.triu_indices(n, 1)])
+
+    # -- candidate graph -------------------------------------------------------------------------
+    def _knn_edges(self, block: int = 256) -> np.ndarray:
+        """Each site's ``neighbours`` nearest sites, as site-index pairs."""
+        n, k, s, d = self.n, min(self.neighbours, self.n - 1), self.sites, self.instance.depot
+        local = np.full(n + 1, -1, dtype=np.int64)
+        local[s] = np.arange(n)
+        out = []
+        for a in range(0, n, block):
+            rows = np.arange(a, min(n, a + block))
+            dist = self.cost[s[rows]]  # whole rows: a contiguous copy
+            dist[:, d] = np.inf
+            dist[np.arange(len(rows)), s[rows]] = np.inf
+            nb = np.argpartition(dist, k - 1, axis=1)[:, :k]
+            out.append(np.c_[np.repeat(rows, k), local[nb.reshape(-1)]])
+        return np.concatenate(out)
+
+    def _set_edges(self, edges: np.ndarray) -> None:
+        e = np.sort(edges, axis=1)
+        e = e[e[:, 0] != e[:, 1]]
+        code = np.unique(e[:, 0] * self.n + e[:, 1])
+        self.edges = np.c_[code // self.n, code % self.n]
+        i, j = self.edges.T
+        self.edge_cost = self.cost[self.sites[i], self.sites[j]]
+        indptr = np.searchsorted(i, np.arange(self.n + 1))
+        self.graph = csr_matrix((self.edge_cost.copy(), j, indptr), shape=(self.n, self.n))
+
+    def _add_edges(self, edges: np.ndarray) -> None:
+        self._set_edges(np.concatenate([self.edges, edges]))
+
+    # -- one relaxation ---------------------------------------------------------------------------
+    def _tree_sparse(self, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """An MST of the candidate graph under ``pi``: endpoints and penalised weights."""
+        i, j = self.edges.T
+        w = self.edge_cost + pi[i] + pi[j]
+        shift = 1.0 - w.min() if w.min() <= 0 else 0.0  # csgraph reads zero weights as no edge
+        self.graph.data = w + shift
+        tree = minimum_spanning_tree(self.graph).tocoo()
+        a, b = tree.row.astype(np.int64), tree.col.astype(np.int64)
+        return a, b, self.cost[self.sites[a], self.sites[b]] + pi[a] + pi[b]
+
+    def _tree_dense(self, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """An MST of the complete graph on the sites under ``pi`` (Prim, O(n²), no n² memory)."""
+        n, s, c = self.n, self.sites, self.cost
+        a = np.empty(n - 1, dtype=np.int64)
+        b = np.empty(n - 1, dtype=np.int64)
+        w = np.empty(n - 1)
+        rem = np.arange(1, n)
+        rem_node = s[rem]
+        rem_pi = pi[rem].copy()
+        key = c[s[0], rem_node] + pi[0] + rem_pi
+        par = np.zeros(n - 1, dtype=np.int64)
+        r = n - 1
+        for t in range(n - 1):
+            q = int(np.argmin(key[:r]))
+            v = rem[q]
+            a[t], b[t], w[t] = par[q], v, key[q]
+            r -= 1
+            for arr in (rem, rem_node, rem_pi, key, par):
+                arr[q] = arr[r]
+            if r == 0:
+                break
+            cand = c[s[v], rem_node[:r]] + (pi[v] + rem_pi[:r])
+            better = cand < key[:r]
+            key[:r][better] = cand[better]
+            par[:r][better] = v
+        return a, b, w
+
+    def evaluate(self, pi: np.ndarray, tree) -> tuple[float, np.ndarray, np.ndarray]:
+        """Lagrangian value, site degrees of a minimiser and the MST edges it used."""
+        a, b, w = tree
+        n = self.n
+        order = np.argsort(w, kind="stable")
+        a, b, w = a[order], b[order], w[order]
+        fw = np.concatenate(([0.0], np.cumsum(w)))
+        dv = self.depot_cost + pi
+        dorder = np.argsort(dv, kind="stable")
+        dsum = np.concatenate(([0.0], np.cumsum(dv[dorder])))
+        ks = self.ks
+        forest = fw[np.minimum(n - ks, len(w))]
+        two = np.minimum(ks + 1, n)  # depot edges counted at all: k - 1 twice, two once
+        depot = np.where(ks < n, 2 * dsum[ks - 1] + (dsum[two] - dsum[ks - 1]), 2 * dsum[ks])
+        values = forest + depot - 2 * pi.sum()
+        best = int(np.argmin(values))
+        k = int(ks[best])
+        deg = np.zeros(n)
+        used = min(n - k, len(w))
+        np.add.at(deg, a[:used], 1)
+        np.add.at(deg, b[:used], 1)
+        if k < n:
+            deg[dorder[: k - 1]] += 2
+            deg[dorder[k - 1 : k + 1]] += 1
+        else:
+            deg[dorder[:k]] += 2
+        return float(values[best]), deg, np.c_[a, b]
+
+    def exact(self, pi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        if self.n == 1:
+            tree = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
+        elif self.complete:
+            tree = self._tree_sparse(pi)
+        else:
+            tree = self._tree_dense(pi)
+        return self.evaluate(pi, tree)
+
+    # -- subgradient ascent -----------------------------------------------------------------------
+    def ascent(self, deadline: float, iterations: int | None, upper: float | None) -> float:
+        """Best exact Lagrangian value found by subgradient ascent before ``deadline``."""
+        n = self.n
+        pi = np.zeros(n)
+        t0 = time.perf_counter()
+        value, deg, tree_edges = self.exact(pi)
+        if not self.complete:
+            self._set_edges(np.concatenate([self._knn_edges(), tree_edges]))
+        dense_time = 0.0 if self.complete else time.perf_counter() - t0
+        check_every = max(1, n // 1000)  # periods between exact checks: O(n²) each
+        periods, recheck = 0, False
+        best, self.best_pi = value, pi.copy()  # best exact value: the only kind returned
+        if iterations is None:
+            iterations = 400
+        best_pi, best_step = pi.copy(), value  # best value of the ascent (sparse or exact)
+        g = deg - 2
+        g_prev = g.copy()
+        scale = max(value, 1e-9) / n  # about one edge
+        step = 0.01 * scale
+        period = max(iterations // 20, 20)
+        lam, stall = 2.0, 0
+        in_period, initial = 0, True
+        for _ in range(iterations):
+            if not g.any() or time.perf_counter() + dense_time >= deadline:
+                break  # g = 0: the relaxation's optimum is a solution (budgets aside)
+            if upper is not None:
+                t = lam * max(upper - best_step, 1e-6 * scale) / max(float(g @ g), 1.0)
+            else:
+                t = step
+            pi = pi + t * (0.7 * g + 0.3 * g_prev)
+            g_prev = g
+            value, deg, _ = self.evaluate(pi, self._tree_sparse(pi))
+            g = deg - 2
+            in_period += 1
+            if value > best_step + 1e-12 * abs(best_step):
+                best_step, best_pi, stall = value, pi.copy(), 0
+                if self.complete and value > best:
+                    best, self.best_pi = value, best_pi
+                if initial:
+                    step *= 2
+            else:
+                stall += 1
+                if initial and in_period > period // 2:
+                    initial, in_period, step = False, 0, 0.75 * step
+            if upper is not None and stall >= period:
+                lam, stall = lam / 2, 0
+            if not initial and in_period >= period:
+                in_period, step = 0, step / 2
+                periods += 1
+                # an exact check now and then adds MST edges the candidate graph lacks
+                if not self.complete and (periods % check_every == 0 or recheck):
+                    exact_value, _, tree_edges = self.exact(best_pi)
+                    recheck = exact_value < best_step - 1e-9 * abs(best_step)
+                    if exact_value > best:
+                        best, self.best_pi = exact_value, best_pi
+                    if recheck:
+                        # the sparse value was inflated: richer graph, honest reference value
+                        self._add_edges(tree_edges)
+                        best_step = exact_value
+            if (step if upper is None else lam) < 1e-6 * (scale if upper is None else 1.0):
+                break
+        if not self.complete:
+            exact_value = self.exact(best_pi)[0]
+            if exact_value > best:
+                best, self.best_pi = exact_value, best_pi
+        return best

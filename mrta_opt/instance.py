@@ -78,13 +78,13 @@ class Instance:
         if cost.ndim != 2 or cost.shape[0] != cost.shape[1] or cost.shape[0] < 2:
             raise InstanceError(f"cost: need a square matrix of >= 2 nodes, got shape {cost.shape}")
         n = cost.shape[0]
-        if np.isnan(cost).any() or (cost < 0).any():
-            raise InstanceError("cost: entries must be non-negative numbers")
-        off = ~np.eye(n, dtype=bool)
-        if not np.isfinite(cost[off]).all():
-            i, j = np.argwhere(~np.isfinite(cost) & off)[0]
-            raise InstanceError(f"cost: node {i} cannot reach node {j} (infinite cost)")
-        np.fill_diagonal(cost, 0.0)
+        np.fill_diagonal(cost, 0.0)  # a node's cost to itself is never used
+        if not np.isfinite(cost).all():  # two passes over n^2 values, no n^2 temporaries kept
+            i, j = np.argwhere(~np.isfinite(cost))[0]
+            what = "not a number" if np.isnan(cost[i, j]) else "infinite: unreachable"
+            raise InstanceError(f"cost: entry ({i}, {j}) is {what}")
+        if not cost.min() >= 0:
+            raise InstanceError("cost: entries must be non-negative")
         set_(self, "cost", _readonly(cost))
 
         ids = tuple(int(v) for v in self.node_ids) if len(self.node_ids) else tuple(range(1, n + 1))
@@ -150,7 +150,7 @@ class Instance:
 
     @cached_property
     def symmetric(self) -> bool:
-        return bool(np.allclose(self.cost, self.cost.T, rtol=0, atol=1e-9))
+        return bool(np.array_equal(self.cost, self.cost.T))
 
     @cached_property
     def _index(self) -> dict[int, int]:

@@ -93,8 +93,13 @@ def _deltas(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _euclid(coords: np.ndarray) -> np.ndarray:
+    # in place: at 10,000 nodes each n x n temporary is 800 MB
     dx, dy = _deltas(coords)
-    return np.sqrt(dx * dx + dy * dy)
+    dx *= dx
+    dy *= dy
+    dx += dy
+    del dy
+    return np.sqrt(dx, out=dx)
 
 
 def _att(coords: np.ndarray) -> np.ndarray:
@@ -169,7 +174,7 @@ def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     coords = np.asarray(coords, dtype=np.float64)
     if coords.ndim != 2 or coords.shape[1] != 2:
         raise InstanceError(f"coords: need (n, 2) coordinates, got shape {coords.shape}")
-    dist = np.array(func(coords), dtype=np.float64)
+    dist = np.asarray(func(coords), dtype=np.float64)
     np.fill_diagonal(dist, 0.0)
     return dist
 
