@@ -68,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--time-limit", type=float, help="seconds")
     s.add_argument("--allow-idle", action="store_true", help="robots may stay at the depot")
+    s.add_argument(
+        "--uncross",
+        action="store_true",
+        help="remove crossings between robots afterwards (tail exchanges within budgets)",
+    )
     s.add_argument("--backend", help="exact solvers: the MILP backend (e.g. cbc, scip, highs)")
     s.add_argument("--formulation", help="exact solvers: the formulation")
     s.add_argument(
@@ -126,7 +131,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.bound_time < 0:
         raise InputError(f"--bound-time: must be >= 0 seconds, got {args.bound_time}")
     result = solvers.run(
-        instance, solver, seed=args.seed, time_limit=args.time_limit, bound=args.bound_time or None
+        instance,
+        solver,
+        seed=args.seed,
+        time_limit=args.time_limit,
+        bound=args.bound_time or None,
+        uncross=args.uncross,
     )
     print(
         f"instance {instance.name}: {instance.n_sites} sites, {instance.n_robots} robots, "
@@ -216,6 +226,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"mrta-opt: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # output piped into e.g. head, which closed early
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -205,3 +205,13 @@ def test_gap_comes_with_a_bound_unless_skipped(tmp_path, capsys):
     code, _, _ = run_cli(capsys, "solve", PAPER, "--output", str(out_json), "--bound-time", "0")
     record = json.loads(out_json.read_text())
     assert record["lower_bound"] is None and record["gap"] is None
+
+
+def test_uncross_removes_crossings_and_cost(tmp_path, capsys):
+    plain, fixed = tmp_path / "a.json", tmp_path / "b.json"
+    assert run_cli(capsys, "solve", PAPER, "--output", str(plain))[0] == 0
+    assert run_cli(capsys, "solve", PAPER, "--uncross", "--output", str(fixed))[0] == 0
+    a, b = json.loads(plain.read_text()), json.loads(fixed.read_text())
+    assert a["crossings"] > 0 and b["crossings"] == 0
+    assert b["total_cost"] < a["total_cost"]
+    assert max(b["route_costs"]) <= 500 + 1e-9

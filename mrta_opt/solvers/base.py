@@ -73,10 +73,16 @@ class BaseSolver:
     """Base for the built-in solvers: checks the inputs, times the solve, validates the output.
 
     Subclasses are dataclasses whose fields are their options, and implement ``_solve``.
+
+    ``deterministic_with_seed`` promises that the same seed and options give the same solution
+    whenever the solve ends by the solver's own stopping rule (iterations, stall, convergence)
+    rather than by the clock; a solver whose answer depends on timing (a peer library's
+    time-bounded search) sets it to ``False``. The conformance suite holds every solver to it.
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
+    deterministic_with_seed: ClassVar[bool] = True
 
     def solve(
         self,

@@ -131,6 +131,7 @@ def run(
     time_limit: float | None = None,
     progress: Progress | None = None,
     bound: float | None = None,
+    uncross: bool = False,
     **options: Any,
 ) -> Result:
     """Solve ``instance`` with a registered solver (by name) or a solver object.
@@ -138,7 +139,8 @@ def run(
     The result is validated and its metrics computed, whatever solver made it. With ``bound``
     (seconds), a solution that came without a lower bound gets one from
     :func:`mrta_opt.bounds.lower_bound` within that time, so its gap can be stated; the bound's
-    time is not part of ``runtime_s``.
+    time is not part of ``runtime_s``. With ``uncross``, crossings between robots are removed
+    afterwards by tail exchanges within the budgets (:func:`mrta_opt.search.uncross.uncross`).
     """
     if isinstance(solver, str):
         solver = make(solver, **options)
@@ -149,6 +151,10 @@ def run(
         result.solver = getattr(solver, "name", type(solver).__name__)
     if result.seed is None:
         result.seed = seed
+    if uncross:
+        from ..search.uncross import uncross_result
+
+        result = uncross_result(instance, result)
     if bound and result.solution is not None and result.lower_bound is None:
         from ..bounds import lower_bound
 

@@ -1,0 +1,178 @@
+"""Benchmark: ``cluster-ls`` against the paper's method (``cluster-2opt``) in the same run.
+
+Protocol
+    * paper-s0..s9 (49 sites, 4 robots, budget 500): instance ``paper-sS`` solved with seed
+      ``S`` (``--seeds-per-instance K`` adds seeds ``S+100, S+200, ...``). Per solver and
+      instance: median wall time of ``--repeats`` solves after one untimed warm-up, cost, gap to
+      the proven optimum (``instances/optima.csv``, status ``optimal``; ``--prove`` solves the
+      missing ones with ``milp`` first), load balance, crossings. Summary: mean gap, mean
+      crossings, mean load balance, median time. ``cluster-ls`` runs with its defaults (no time
+      limit: it stops on its own stall criterion), unless ``--paper-time-limit`` is given.
+    * Scale (``--scale``, default ``200x4``): uniform sites in ``[0, 100]^2``, depot at the
+      origin, no budget, every robot used, seed 0; each solver once with the size's time limit
+      (200x4: 1 s, 1000x8: 5 s, 10000x20: 60 s; ``cluster-2opt`` ignores it). Reported: cost,
+      gap to the best cost of the run, gap to a lower bound with ``--bound`` (the LP bound of
+      :mod:`mrta_opt.bounds`), crossings, load balance, wall time.
+    * Times are wall-clock seconds of ``mrta_opt.solve`` (validation and metrics included). The
+      machine may be shared: compare solvers within one run, not across runs.
+
+    python benchmarks/bench_cluster_ls.py                         # paper + 200x4
+    python benchmarks/bench_cluster_ls.py --scale 200x4 1000x8 10000x20 --no-paper
+    python benchmarks/bench_cluster_ls.py --solvers cluster-ls cluster-2opt pyvrp --bound
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import time
+from pathlib import Path
+
+import mrta_opt
+from mrta_opt.generate import paper_instance
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTANCES = ROOT / "instances"
+SCALES = {"200x4": (200, 4, 1.0), "1000x8": (1000, 8, 5.0), "10000x20": (10_000, 20, 60.0)}
+
+
+def optima() -> dict[str, float]:
+    path = INSTANCES / "optima.csv"
+    if not path.exists():
+        return {}
+    with path.open() as f:
+        return {
+            r["instance"]: float(r["value"])
+            for r in csv.DictReader(f)
+            if r.get("status") == "optimal"
+        }
+
+
+def timed(inst, solver, seed, time_limit=None):
+    t = time.perf_counter()
+    res = mrta_opt.solve(inst, solver=solver, seed=seed, time_limit=time_limit)
+    return res, time.perf_counter() - t
+
+
+def paper(args) -> None:
+    best = optima()
+    insts = [mrta_opt.load_instance(INSTANCES / f"paper-s{s}.vrp") for s in range(10)]
+    if args.prove:
+        for inst in insts:
+            if inst.name not in best:
+                res = mrta_opt.solve(inst, solver="milp", seed=0, time_limit=600)
+                if res.status is mrta_opt.Status.OPTIMAL:
+                    best[inst.name] = res.total_cost
+                print(f"milp {inst.name}: {res.status.value} {res.total_cost}", flush=True)
+    print(
+        f"\npaper-s0..s9{'' if best else ' (no instances/optima.csv: cost only)'}\n"
+        f"{'solver':<16}{'instance':<11}{'seed':>5}{'median ms':>10}{'cost':>10}{'gap %':>8}"
+        f"{'balance':>9}{'cross':>6}"
+    )
+    summary = {}
+    for solver in args.solvers:
+        mrta_opt.solve(insts[0], solver=solver, seed=0, time_limit=args.paper_time_limit)
+        rows = []
+        for s, inst in enumerate(insts):
+            for extra in range(args.seeds_per_instance):
+                seed = s + 100 * extra
+                times = []
+                for _ in range(args.repeats):
+                    res, dt = timed(inst, solver, seed, args.paper_time_limit)
+                    times.append(dt)
+                if res.solution is None:
+                    print(f"{solver:<16}{inst.name:<11}{seed:>5}  {res.status.value}")
+                    continue
+                mt = res.metrics
+                gap = 100 * (mt.total_cost / best[inst.name] - 1) if inst.name in best else None
+                rows.append((statistics.median(times), gap, mt.load_balance, mt.crossings))
+                print(
+                    f"{solver:<16}{inst.name:<11}{seed:>5}{1000 * rows[-1][0]:>10.1f}"
+                    f"{mt.total_cost:>10.2f}{'-' if gap is None else f'{gap:.2f}':>8}"
+                    f"{mt.load_balance:>9.1f}{mt.crossings:>6}",
+                    flush=True,
+                )
+        gaps = [r[1] for r in rows if r[1] is not None]
+        summary[solver] = (
+            statistics.mean(gaps) if gaps else None,
+            statistics.mean(r[3] for r in rows) if rows else None,
+            statistics.mean(r[2] for r in rows) if rows else None,
+            statistics.median(r[0] for r in rows) if rows else None,
+            len(rows),
+        )
+    print(
+        f"\n{'solver':<16}{'mean gap %':>11}{'mean cross':>11}{'mean balance':>13}"
+        f"{'median ms':>10}{'solved':>7}"
+    )
+    for solver, (g, x, b, t, k) in summary.items():
+        print(
+            f"{solver:<16}{'-' if g is None else f'{g:.3f}':>11}{x:>11.2f}{b:>13.1f}"
+            f"{1000 * t:>10.1f}{k:>7}"
+        )
+
+
+def scale(args) -> None:
+    print(
+        f"\nscale: uniform [0,100]^2, depot (0,0), no budget, every robot used, seed {args.seed}\n"
+        f"{'size':<10}{'solver':<16}{'limit s':>8}{'time s':>8}{'cost':>11}{'vs best %':>10}"
+        f"{'vs bound %':>11}{'cross':>6}{'balance':>9}  status"
+    )
+    for key in args.scale:
+        n, m, limit = SCALES[key]
+        t = time.perf_counter()
+        inst = paper_instance(sites=n, robots=m, budget=None, seed=args.seed)
+        build = time.perf_counter() - t
+        for solver in args.solvers:  # warm-up on a small instance (imports, compiled kernels)
+            mrta_opt.solve(paper_instance(30, m, None, 1), solver=solver, seed=0, time_limit=0.2)
+        bound = None
+        if args.bound:
+            from mrta_opt.bounds import lower_bound
+
+            bound = lower_bound(inst, time_limit=args.bound_time)
+        rows = []
+        for solver in args.solvers:
+            res, dt = timed(inst, solver, args.seed, limit)
+            rows.append((solver, res, dt))
+        costs = [r.total_cost for _, r, _ in rows if r.solution is not None]
+        best = min(costs) if costs else None
+        for solver, res, dt in rows:
+            if res.solution is None:
+                print(f"{key:<10}{solver:<16}{limit:>8g}{dt:>8.2f}{'-':>11}  {res.status.value}")
+                continue
+            mt = res.metrics
+            vs_best = 100 * (mt.total_cost / best - 1)
+            vs_bound = "-" if bound is None else f"{100 * (mt.total_cost / bound - 1):.2f}"
+            print(
+                f"{key:<10}{solver:<16}{limit:>8g}{dt:>8.2f}{mt.total_cost:>11.2f}"
+                f"{vs_best:>10.2f}{vs_bound:>11}{mt.crossings:>6}{mt.load_balance:>9.1f}"
+                f"  {res.status.value}",
+                flush=True,
+            )
+        note = f"  (instance built in {build:.1f} s"
+        print(note + ("" if bound is None else f"; LP lower bound {bound:.2f}") + ")")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--solvers", nargs="+", default=["cluster-ls", "cluster-2opt"])
+    ap.add_argument("--no-paper", dest="paper", action="store_false")
+    ap.add_argument("--repeats", type=int, default=5, help="timed solves per paper instance")
+    ap.add_argument("--seeds-per-instance", type=int, default=1)
+    ap.add_argument("--paper-time-limit", type=float, default=None)
+    ap.add_argument("--prove", action="store_true", help="milp for optima missing from the csv")
+    ap.add_argument(
+        "--scale", nargs="*", default=["200x4"], choices=sorted(SCALES), help="scale runs"
+    )
+    ap.add_argument("--seed", type=int, default=0, help="seed of the scale instances and runs")
+    ap.add_argument("--bound", action="store_true", help="LP lower bound for the scale runs")
+    ap.add_argument("--bound-time", type=float, default=60.0)
+    args = ap.parse_args()
+    if args.paper:
+        paper(args)
+    if args.scale:
+        scale(args)
+
+
+if __name__ == "__main__":
+    main()

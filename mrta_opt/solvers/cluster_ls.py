@@ -1,0 +1,259 @@
+"""``cluster-ls``: the paper's clustering, then budget-feasible local search with ruin-and-recreate
+perturbation, then crossing-free repair.
+
+1. Start: the paper's method (:class:`~.cluster_2opt.ClusterTwoOpt`): K-means clusters, one per
+   robot, each routed by nearest neighbour + 2-opt (clusters over ``big_cluster`` sites are routed
+   by nearest neighbour only; the local search's own 2-opt finishes them, since the paper's
+   dense 2-opt costs O(size^2) per move), budgets repaired as there. With at most
+   ``big_cluster`` sites per cluster the start is exactly ``cluster-2opt``'s solution for the
+   same seed (when its repair succeeds), so ``cluster-ls`` is never costlier than it.
+2. :class:`~mrta_opt.search.local_search.LocalSearch` to a local optimum: 2-opt, or-opt,
+   relocate, swap and 2-opt* over ``neighbours`` nearest sites, budget-feasible moves only.
+3. Iterated ruin-and-recreate: remove a random site and up to ``remove - 1`` of its nearest
+   sites, reinsert each at its cheapest feasible place, descend again; keep the round if it
+   improves, or by the simulated-annealing rule (temperature ``temperature`` x the mean arc
+   cost of the start, falling linearly to 0 over the run), else undo it. After ``restart``
+   rounds without a new best the search restarts from the best solution.
+4. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
+   robots by tail exchanges within the budgets; where it changed something, a descent and
+   another uncross follow. If a budget blocks an exchange, the result's message says how many
+   crossings are left.
+
+If the paper's budget repair is stuck, the clustering is retried with the next few seeds, then
+the nearest-task greedy serves as the start (the message says so).
+
+Stopping: under a time limit, the clock (and ``iterations`` if set; status ``TIME_LIMIT`` when
+the clock stopped it), keeping 3% of the limit for the final repair; without one,
+``iterations`` rounds (default 1000) or ``stall`` rounds without a new best, whichever comes
+first (about 30-50 ms on the paper's 49-site instances).
+Seeded: the same seed gives the same solution when the run stops by ``iterations`` or ``stall``;
+runs stopped by the clock may differ between runs (how many rounds fit depends on the machine).
+Trace: ``best_cost``, the best total after the descent and after every round (the last entry is
+the returned solution's), and ``start_cost``, the paper's solution's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..result import Result, Status
+from ..search import nearest_neighbour_tour
+from ..search.local_search import LocalSearch
+from ..search.uncross import uncross as uncross_routes
+from ..solution import Solution
+from .base import BaseSolver, Context
+from .cluster_2opt import ClusterTwoOpt, assign_to_budgets, repair_budgets, route_through_depot
+from .greedy import greedy_routes
+from .registry import register
+
+#: rounds of ruin-and-recreate per call into the compiled search (the clock is read between)
+_CHUNK = 50
+#: share of a time limit kept for the final crossing repair
+_RESERVE = 0.03
+#: further clustering seeds tried when the paper's budget repair is stuck
+_RETRIES = 3
+
+
+def _positive_int(name: str, value: object, *, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise SolverError(f"{name}: must be an integer >= 1, got {value!r}")
+
+
+@register("cluster-ls")
+@dataclass
+class ClusterLS(BaseSolver):
+    """K-means clusters (the paper's start), then local search with ruin-and-recreate and
+    crossing-free repair.
+
+    Parameters
+    ----------
+    iterations
+        Ruin-and-recreate rounds at most (``None``: 1000 without a time limit, unbounded under
+        one).
+    stall
+        Without a time limit, stop after this many rounds without a new best (``None``: off).
+        Ignored under a time limit, which is then used in full.
+    neighbours
+        Nearest sites each site's moves look at (``k`` of the neighbour lists).
+    remove
+        Sites removed per ruin step (at most ``neighbours + 1``).
+    temperature
+        Starting annealing temperature, in units of the start's mean arc cost (0: accept only
+        improvements).
+    restart
+        Rounds without a new best before the search restarts from the best (``None``: never).
+    uncross
+        Remove crossings between robots at the end (:func:`mrta_opt.search.uncross`).
+    big_cluster
+        Clusters larger than this start from nearest neighbour without the paper's 2-opt.
+    """
+
+    iterations: int | None = None
+    stall: int | None = 200
+    neighbours: int = 16
+    remove: int = 15
+    temperature: float = 0.3
+    restart: int | None = 200
+    uncross: bool = True
+    big_cluster: int = 300
+
+    name = "cluster-ls"
+    description = (
+        "the paper's clusters + budget-feasible local search, ruin-and-recreate, crossing repair"
+    )
+
+    def __post_init__(self) -> None:
+        _positive_int("iterations", self.iterations, allow_none=True)
+        _positive_int("stall", self.stall, allow_none=True)
+        _positive_int("neighbours", self.neighbours)
+        _positive_int("remove", self.remove)
+        _positive_int("restart", self.restart, allow_none=True)
+        _positive_int("big_cluster", self.big_cluster)
+        if isinstance(self.temperature, bool) or not (
+            isinstance(self.temperature, int | float) and self.temperature >= 0
+        ):
+            raise SolverError(f"temperature: must be a number >= 0, got {self.temperature!r}")
+        if not isinstance(self.uncross, bool):
+            raise SolverError(f"uncross: must be true or false, got {self.uncross!r}")
+
+    # -- the solve ------------------------------------------------------------------------------
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        routes, message = self.start(instance, ctx.seed)
+        if routes is None:
+            return Result(None, Status.NO_SOLUTION, message=message)
+        notes = [message] if message else []
+        ls = LocalSearch(instance, routes, neighbours=self.neighbours)
+        start_cost = ls.total_cost
+        ls.descend()
+        trace: dict[str, list] = {"start_cost": [start_cost], "best_cost": [ls.total_cost]}
+        ctx.report(best_cost=ls.total_cost)
+
+        timed = ctx.time_limit is not None
+        total = self.iterations if (self.iterations is not None or timed) else 1000
+        stall = self.stall if not timed else None
+        arc = start_cost / max(1, instance.n_sites + instance.n_robots)
+        t0 = self.temperature * arc
+        done, since_best, since_restart, chunk = 0, 0, 0, 0
+        best = ls.total_cost
+        hit_clock = False
+        # leave time for the final repair (uncross + descent), a few percent of the limit
+        reserve = _RESERVE * ctx.time_limit if (timed and self.uncross) else 0.0
+        while (total is None or done < total) and (stall is None or since_best < stall):
+            if ctx.time_left() <= reserve:
+                hit_clock = True
+                break
+            n = _CHUNK if total is None else min(_CHUNK, total - done)
+            if timed:  # temperature by elapsed time; the last chunk may overrun a little
+                frac0 = min(1.0, ctx.elapsed() / ctx.time_limit)
+                per = ctx.elapsed() / max(1, done) if done else 0.0
+                frac1 = min(1.0, frac0 + n * per / ctx.time_limit)
+            else:
+                frac0, frac1 = done / total, (done + n) / total
+            new_best, series = ls.perturb(
+                n,
+                seed=_chunk_seed(ctx.seed, chunk),
+                remove=self.remove,
+                temperature=(t0 * (1 - frac0), t0 * (1 - frac1)),
+            )
+            chunk += 1
+            done += n
+            improved = np.flatnonzero(series < best - 1e-12 * max(1.0, best))
+            if improved.size:
+                since_best = n - 1 - int(improved[-1])
+                since_restart = since_best
+                best = new_best
+                ctx.report(best_cost=best)
+            else:
+                since_best += n
+                since_restart += n
+            trace["best_cost"].extend(series.tolist())
+            if self.restart is not None and since_restart >= self.restart:
+                ls.load(ls.best_routes())  # restart from the best solution
+                since_restart = 0
+        routes = ls.best_routes()
+
+        if self.uncross and instance.coords is not None:
+            routes, left = self._uncross(instance, routes, ls)
+            if left:
+                notes.append(
+                    f"uncross: {left} crossing(s) left: every tail exchange that would remove "
+                    "them breaks a robot's budget or leaves a robot idle, or raises the cost "
+                    "(possible only where costs are not straight-line distances: grid paths, "
+                    "rounding)"
+                )
+        solution = Solution.from_indices(instance, routes)
+        trace["best_cost"].append(solution.total_cost)
+        ctx.report(best_cost=solution.total_cost)
+        status = Status.TIME_LIMIT if hit_clock else Status.FEASIBLE
+        notes.append(f"{done} ruin-and-recreate rounds")
+        return Result(solution, status, trace=trace, message="; ".join(notes))
+
+    def start(self, instance: Instance, seed: int) -> tuple[list[list[int]] | None, str]:
+        """The paper's solution: K-means clusters routed by nearest neighbour + 2-opt, with its
+        budget repair. If the repair is stuck, the clustering with the next seeds (up to
+        ``_RETRIES``), then the nearest-task greedy. Returns ``(routes, message)``; routes
+        ``None`` if all of them fail."""
+        first = ""
+        for attempt in range(_RETRIES + 1):
+            routes, message = self._paper_start(instance, seed + attempt)
+            if routes is not None:
+                if attempt:
+                    message = "; ".join(
+                        m
+                        for m in (
+                            f"start: the paper's clustering failed ({first}); "
+                            f"clustered with seed {seed + attempt}",
+                            message,
+                        )
+                        if m
+                    )
+                return routes, message
+            first = first or message
+        routes = greedy_routes(instance)
+        if sum(map(len, routes)) == instance.n_sites and (instance.allow_idle or all(routes)):
+            return routes, f"start: the paper's clustering failed ({first}); greedy start"
+        return None, first
+
+    def _paper_start(self, instance: Instance, seed: int) -> tuple[list[list[int]] | None, str]:
+        labels, _ = ClusterTwoOpt().cluster(instance, seed)
+        routes = []
+        for c in range(labels.max() + 1):
+            nodes = instance.sites[labels == c]
+            if len(nodes) > self.big_cluster:
+                tour = nearest_neighbour_tour(instance.depot, nodes, instance.cost)
+            else:
+                tour = route_through_depot(instance, nodes)
+            routes.append([int(v) for v in tour[1:-1]])
+        routes += [[] for _ in range(instance.n_robots - len(routes))]
+        routes = assign_to_budgets(instance, routes)
+        return repair_budgets(instance, routes)
+
+    def _uncross(
+        self, instance: Instance, routes: list[list[int]], ls: LocalSearch
+    ) -> tuple[list[list[int]], int]:
+        """Uncross, then let the local search improve what the exchanges changed, a few times."""
+        out, left = uncross_routes(instance, routes)
+        for _ in range(2):
+            if out == routes:  # nothing exchanged: still the local optimum
+                break
+            ls.load(out)
+            ls.descend()
+            if ls.total_cost >= instance_cost(instance, out) * (1 - 1e-12):
+                break
+            routes = ls.routes
+            out, left = uncross_routes(instance, routes)
+        return out, left
+
+
+def instance_cost(instance: Instance, routes: list[list[int]]) -> float:
+    return float(sum(instance.route_cost(r) for r in routes))
+
+
+def _chunk_seed(seed: int, chunk: int) -> int:
+    return int((seed * 1_000_003 + chunk * 7919 + 12345) % (2**31 - 1))

@@ -1,0 +1,332 @@
+"""``ga``: a memetic genetic algorithm on giant tours (Prins 2004; the paper's GA baselines).
+
+Chromosome
+    A giant tour: a permutation of the sites. :func:`mrta_opt.search.split.split` cuts it
+    optimally into one budget-feasible route per robot; the split's total cost is the fitness.
+    Chromosomes no split can make feasible are discarded.
+Population
+    ``population_size`` distinct chromosomes (no two within a relative ``1e-9`` in cost). The
+    initial ones are randomised constructions, in turn: sweeps by polar angle around the depot
+    from a random start angle (when there are coordinates), randomised nearest-neighbour tours,
+    random permutations, and randomised cheapest budget-feasible insertion (for budgets that
+    bind hard); each is improved like an offspring.
+Generation
+    ``elite`` best chromosomes survive; the rest of the next population are offspring: two
+    parents by tournament selection (``tournament_size``), order crossover (OX), a mutation
+    (swap or inversion) with probability ``mutation_rate``, then with probability
+    ``local_search_rate`` the memetic step: the shared local search of
+    :mod:`mrta_opt.search.local_search` (2-opt, or-opt, relocate, swap, 2-opt*, budget-feasible
+    moves only), the routes concatenated back into a giant tour and split again until the cost
+    stops falling.
+Stop
+    After ``generations`` generations, after ``stall_generations`` without a better best, or
+    when the time limit runs out (checked between offspring; status ``TIME_LIMIT`` then, else
+    ``FEASIBLE``). The trace ``best_cost`` has the
+    best cost after every generation (index 0: the initial population), ``time_s`` the seconds
+    since the start of the solve at that point.
+
+Randomness comes only from the seed: the same seed and options give the same solution unless
+the clock stopped the search.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..result import Result, Status
+from ..search.local_search import LocalSearch
+from ..search.split import giant_tour, split
+from ..solution import Solution
+from .base import BaseSolver, Context
+from .registry import register
+
+
+def _int_at_least(name: str, value, low: int, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        none = " or None" if allow_none else ""
+        raise SolverError(f"{name}: must be an integer >= {low}{none}, got {value!r}")
+
+
+def _probability(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+        raise SolverError(f"{name}: must be a probability in [0, 1], got {value!r}")
+
+
+@register("ga")
+@dataclass
+class GeneticAlgorithm(BaseSolver):
+    """Memetic GA: giant-tour chromosomes, Prins' optimal split, OX, mutation, local search."""
+
+    population_size: int = 30
+    elite: int = 2
+    tournament_size: int = 2
+    mutation_rate: float = 0.3
+    local_search_rate: float = 1.0
+    generations: int | None = 1000
+    stall_generations: int | None = 100
+
+    name = "ga"
+    description = (
+        "memetic genetic algorithm: giant tours split optimally (Prins), OX, mutation, local search"
+    )
+    #: Same seed and options give the same solution when generations or stall stop the search.
+    deterministic_with_seed: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        _int_at_least("population_size", self.population_size, 2)
+        _int_at_least("elite", self.elite, 0)
+        if self.elite >= self.population_size:
+            raise SolverError(
+                f"elite: must be < population_size {self.population_size}, got {self.elite}"
+            )
+        _int_at_least("tournament_size", self.tournament_size, 1)
+        _probability("mutation_rate", self.mutation_rate)
+        _probability("local_search_rate", self.local_search_rate)
+        _int_at_least("generations", self.generations, 0, allow_none=True)
+        _int_at_least("stall_generations", self.stall_generations, 1, allow_none=True)
+
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        rng = ctx.rng
+        search = _Search(instance, rng, self.local_search_rate)
+        pop = search.initial_population(self.population_size, ctx)
+        if not pop:
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=(
+                    "budget: the GA found no giant tour that splits into budget-feasible routes "
+                    f"(tried {search.tried} constructions)"
+                ),
+            )
+        trace: dict[str, list] = {"best_cost": [pop[0].cost], "time_s": [ctx.elapsed()]}
+        ctx.report(best_cost=pop[0].cost, generation=0)
+        stall, gen, stop = 0, 0, "generations"
+        max_gen = math.inf if self.generations is None else self.generations
+        max_stall = math.inf if self.stall_generations is None else self.stall_generations
+        while gen < max_gen:
+            if stall >= max_stall:
+                stop = "stall"
+                break
+            if ctx.expired():
+                stop = "time limit"
+                break
+            best_before = pop[0].cost
+            nxt = pop[: self.elite]
+            costs = {_key(c.cost) for c in nxt}
+            attempts = 0
+            while len(nxt) < len(pop) and attempts < 4 * len(pop):
+                if ctx.expired():
+                    break
+                attempts += 1
+                a = self._tournament(pop, rng)
+                b = self._tournament(pop, rng)
+                child = _order_crossover(a.tour, b.tour, rng)
+                if rng.random() < self.mutation_rate:
+                    child = _mutate(child, rng)
+                ind = search.evaluate(child)
+                if ind is None or _key(ind.cost) in costs:
+                    continue
+                costs.add(_key(ind.cost))
+                nxt.append(ind)
+            # too few distinct offspring (or the clock): keep the best of the old population
+            for ind in pop[self.elite :]:
+                if len(nxt) >= len(pop):
+                    break
+                if _key(ind.cost) not in costs:
+                    costs.add(_key(ind.cost))
+                    nxt.append(ind)
+            pop = sorted(nxt, key=lambda c: c.cost)
+            gen += 1
+            trace["best_cost"].append(pop[0].cost)
+            trace["time_s"].append(ctx.elapsed())
+            ctx.report(best_cost=pop[0].cost, generation=gen)
+            stall = 0 if pop[0].cost < best_before * (1 - 1e-12) else stall + 1
+            if ctx.expired():
+                stop = "time limit"
+                break
+        best = pop[0]
+        solution = Solution.from_indices(instance, best.routes)
+        ctx.report(best_cost=solution.total_cost)
+        return Result(
+            solution,
+            Status.TIME_LIMIT if stop == "time limit" else Status.FEASIBLE,
+            trace=trace,
+            message=f"stopped by {stop} after {gen} generation(s)",
+        )
+
+    def _tournament(self, pop: list[_Individual], rng: np.random.Generator) -> _Individual:
+        picks = rng.integers(len(pop), size=self.tournament_size)
+        return pop[int(picks.min())]  # pop is sorted by cost: the lowest index wins
+
+
+def _key(cost: float) -> float:
+    return float(np.round(cost, 9 - int(np.floor(np.log10(max(abs(cost), 1e-300))))))
+
+
+@dataclass
+class _Individual:
+    tour: np.ndarray
+    cost: float
+    routes: list[list[int]]
+
+
+class _Search:
+    """Evaluation (split + memetic step) and initial population for one solve."""
+
+    def __init__(self, instance: Instance, rng: np.random.Generator, ls_rate: float) -> None:
+        self.instance = instance
+        self.rng = rng
+        self.ls_rate = ls_rate
+        self.tried = 0
+        self.improve = _improver(instance)
+
+    def evaluate(self, tour: np.ndarray) -> _Individual | None:
+        cost, routes = split(self.instance, tour)
+        if not math.isfinite(cost):
+            return None
+        if self.ls_rate > 0 and self.rng.random() < self.ls_rate:
+            for _ in range(50):  # improve, re-split; the cost never rises, so this ends
+                routes = self.improve(routes)
+                new_cost, new_routes = split(self.instance, giant_tour(routes))
+                if not new_cost < cost * (1 - 1e-12):
+                    cost = min(cost, new_cost)
+                    break
+                cost, routes = new_cost, new_routes
+            cost = sum(self.instance.route_cost(r) for r in routes)
+        return _Individual(giant_tour(routes), float(cost), routes)
+
+    def initial_population(self, size: int, ctx: Context) -> list[_Individual]:
+        inst = self.instance
+        pop: list[_Individual] = []
+        costs: set[float] = set()
+        builders = [self._random_nearest, self._random_permutation, self._random_insertion]
+        if inst.coords is not None:
+            builders.insert(0, self._sweep)
+        limit = 10 * size
+        while len(pop) < size and self.tried < limit:
+            if pop and ctx.expired():
+                break
+            build = builders[self.tried % len(builders)]
+            self.tried += 1
+            ind = self.evaluate(build())
+            if ind is None or _key(ind.cost) in costs:
+                continue
+            costs.add(_key(ind.cost))
+            pop.append(ind)
+        return sorted(pop, key=lambda c: c.cost)
+
+    def _sweep(self) -> np.ndarray:
+        inst = self.instance
+        d = inst.coords[inst.sites] - inst.coords[inst.depot]
+        angle = (np.arctan2(d[:, 1], d[:, 0]) - self.rng.uniform(0, 2 * np.pi)) % (2 * np.pi)
+        order = inst.sites[np.argsort(angle, kind="stable")]
+        return order if self.rng.random() < 0.5 else order[::-1].copy()
+
+    def _random_nearest(self) -> np.ndarray:
+        inst, rng = self.instance, self.rng
+        cost = inst.cost
+        left = np.ones(inst.n_nodes, dtype=bool)
+        left[inst.depot] = False
+        at = inst.depot if rng.random() < 0.5 else int(rng.choice(inst.sites))
+        tour = []
+        if at != inst.depot:
+            tour.append(at)
+            left[at] = False
+        while left.any():
+            row = np.where(left, cost[at], np.inf)
+            k = min(int(left.sum()), 3)
+            near = np.argpartition(row, k - 1)[:k] if k > 1 else [int(np.argmin(row))]
+            near = sorted(near, key=lambda v: row[v])
+            at = int(near[0] if rng.random() < 0.7 or k == 1 else near[int(rng.integers(1, k))])
+            tour.append(at)
+            left[at] = False
+        return np.array(tour, dtype=np.int64)
+
+    def _random_permutation(self) -> np.ndarray:
+        return self.rng.permutation(self.instance.sites)
+
+    def _random_insertion(self) -> np.ndarray:
+        """Sites in random order, each at its cheapest budget-feasible place in any route (one
+        seed site per robot first): finds feasible starts where budgets bind hard. Sites that fit
+        nowhere go last, which makes the split fail and the chromosome be discarded."""
+        inst, rng = self.instance, self.rng
+        length, budgets, depot = inst.length, inst.budgets, inst.depot
+        order = rng.permutation(inst.sites)
+        m = min(inst.n_robots, len(order))
+        routes = [[int(v)] for v in order[:m]] + [[] for _ in range(inst.n_robots - m)]
+        used = np.array([inst.route_length(r) for r in routes])
+        left = []
+        for v in order[m:]:
+            best = None
+            for k, r in enumerate(routes):
+                tour = np.array([depot, *r, depot])
+                add = length[tour[:-1], v] + length[v, tour[1:]] - length[tour[:-1], tour[1:]]
+                add = np.where(used[k] + add <= budgets[k] * (1 - 1e-9), add, np.inf)
+                at = int(np.argmin(add))
+                if np.isfinite(add[at]) and (best is None or add[at] < best[0]):
+                    best = (float(add[at]), k, at)
+            if best is None:
+                left.append(int(v))
+                continue
+            add, k, at = best
+            routes[k].insert(at, int(v))
+            used[k] += add
+        return np.array([*giant_tour(routes).tolist(), *left], dtype=np.int64)
+
+
+def _improver(instance: Instance):
+    """The memetic step: routes in, improved budget-feasible routes out (never costlier).
+
+    One :class:`~mrta_opt.search.local_search.LocalSearch` state (arrays, neighbour lists) is
+    built on the first call and reloaded with each offspring.
+    """
+    state: LocalSearch | None = None
+
+    def improve(routes: list[list[int]]) -> list[list[int]]:
+        nonlocal state
+        if state is None:
+            state = LocalSearch(instance, routes)
+        else:
+            state.load(routes)
+        state.descend()
+        return state.routes
+
+    return improve
+
+
+def _order_crossover(p1: np.ndarray, p2: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """OX: keep ``p1[a:b]``, fill the other positions with ``p2``'s order from ``b`` on."""
+    n = len(p1)
+    if n < 3:
+        return p1.copy()
+    a, b = np.sort(rng.choice(n + 1, size=2, replace=False))
+    seg = p1[a:b]
+    rot = np.roll(p2, -b)
+    rest = rot[~np.isin(rot, seg)]
+    child = np.empty_like(p1)
+    child[a:b] = seg
+    tail = n - b
+    child[b:] = rest[:tail]
+    child[:a] = rest[tail:]
+    return child
+
+
+def _mutate(tour: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Swap two sites, or invert a segment, with equal odds."""
+    t = tour.copy()
+    if len(t) < 2:
+        return t
+    i, j = np.sort(rng.choice(len(t), size=2, replace=False))
+    if rng.random() < 0.5:
+        t[i], t[j] = t[j], t[i]
+    else:
+        t[i : j + 1] = t[i : j + 1][::-1]
+    return t

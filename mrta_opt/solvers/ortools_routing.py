@@ -1,0 +1,168 @@
+"""``ortools-routing``: OR-Tools' vehicle routing library (RoutingModel) behind our interface.
+
+The model
+    One vehicle per robot, all from and to the depot. Arc costs are the cost matrix scaled to
+    integers (``round(cost * scale)``). A ``length`` dimension adds the length matrix (cost plus
+    service times) rounded *up*, with each robot's capacity its budget rounded *down*, so a route
+    OR-Tools accepts is within budget in real numbers too; the solver rechecks the real lengths
+    and says so in the message if one does not fit (then there is no solution).
+Every robot used
+    Unless ``instance.allow_idle``: ``solver().Add(ActiveVehicleVar(v) == 1)`` for every robot.
+    With that constraint only the ``PATH_CHEAPEST_ARC`` first-solution strategy finds a start
+    (measured with OR-Tools 9.15: insertion and savings fail at once), so it is the default.
+    ``SetVehicleUsedWhenEmpty`` would not force a visit.
+Search
+    The first solution, then the ``metaheuristic`` (guided local search by default) until the
+    time limit: the solve's ``time_limit`` if given, else ``default_time_limit`` seconds. The
+    clock always ends the search, so a solution comes with status ``TIME_LIMIT``; when OR-Tools
+    finds none in time the result has status ``NO_SOLUTION``.
+
+The search is time-bounded, so the result may differ between runs with the same seed
+(``deterministic_with_seed = False``); OR-Tools' routing search takes no seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..result import Result, Status
+from ..solution import Solution
+from .base import BaseSolver, Context
+from .registry import register
+
+FIRST_SOLUTIONS = ("PATH_CHEAPEST_ARC", "SAVINGS", "PARALLEL_CHEAPEST_INSERTION", "CHRISTOFIDES")
+METAHEURISTICS = ("GUIDED_LOCAL_SEARCH", "SIMULATED_ANNEALING", "TABU_SEARCH", "GREEDY_DESCENT")
+
+#: Seconds kept back from the time limit for building the model and reading the answer.
+_MARGIN_S = 0.05
+
+
+def scaled(matrix: np.ndarray, scale: float, up: bool = False) -> np.ndarray:
+    """``matrix * scale`` as int64, rounded to nearest, or up (``up=True``, for lengths)."""
+    x = np.asarray(matrix, dtype=float) * scale
+    # a hair below the next integer still rounds up: conservatism must not hinge on 1e-12 noise
+    return (np.ceil(x - 1e-9) if up else np.rint(x)).astype(np.int64)
+
+
+def scaled_budgets(budgets: np.ndarray, scale: float, cap: int) -> list[int]:
+    """Budgets times ``scale`` rounded down, infinite ones (and huge ones) to ``cap``."""
+    out = []
+    for b in budgets:
+        out.append(cap if not math.isfinite(b) else min(cap, int(math.floor(b * scale + 1e-9))))
+    return out
+
+
+@register("ortools-routing")
+@dataclass
+class OrToolsRouting(BaseSolver):
+    """OR-Tools RoutingModel: budget dimension, every robot used, guided local search."""
+
+    default_time_limit: float = 1.0
+    first_solution: str = "PATH_CHEAPEST_ARC"
+    metaheuristic: str = "GUIDED_LOCAL_SEARCH"
+    scale: float = 1000.0
+
+    name = "ortools-routing"
+    description = "peer: OR-Tools RoutingModel with budget dimension and guided local search"
+    #: Time-bounded search without a seed: repeated runs may differ.
+    deterministic_with_seed: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        t = self.default_time_limit
+        if isinstance(t, bool) or not isinstance(t, int | float) or not t > 0:
+            raise SolverError(f"default_time_limit: must be > 0 seconds, got {t!r}")
+        if self.first_solution not in FIRST_SOLUTIONS:
+            raise SolverError(
+                f"first_solution: must be one of {', '.join(FIRST_SOLUTIONS)}, "
+                f"got {self.first_solution!r}"
+            )
+        if self.metaheuristic not in METAHEURISTICS:
+            raise SolverError(
+                f"metaheuristic: must be one of {', '.join(METAHEURISTICS)}, "
+                f"got {self.metaheuristic!r}"
+            )
+        s = self.scale
+        if isinstance(s, bool) or not isinstance(s, int | float) or not s >= 1:
+            raise SolverError(f"scale: must be a number >= 1, got {s!r}")
+
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+        n, m, depot = instance.n_nodes, instance.n_robots, instance.depot
+        arc = scaled(instance.cost, self.scale)
+        length = scaled(instance.length, self.scale, up=True)
+        cap = int(min(length.sum() + 1, 2**62))
+        caps = scaled_budgets(instance.budgets, self.scale, cap)
+
+        manager = pywrapcp.RoutingIndexManager(n, m, depot)
+        routing = pywrapcp.RoutingModel(manager)
+        arc_list, length_list = arc.tolist(), length.tolist()
+        node = manager.IndexToNode
+
+        def arc_cost(i: int, j: int) -> int:
+            return arc_list[node(i)][node(j)]
+
+        def arc_length(i: int, j: int) -> int:
+            return length_list[node(i)][node(j)]
+
+        cost_cb = routing.RegisterTransitCallback(arc_cost)
+        routing.SetArcCostEvaluatorOfAllVehicles(cost_cb)
+        length_cb = routing.RegisterTransitCallback(arc_length)
+        routing.AddDimensionWithVehicleCapacity(length_cb, 0, caps, True, "length")
+        if not instance.allow_idle:
+            for v in range(m):
+                routing.solver().Add(routing.ActiveVehicleVar(v) == 1)
+
+        params = pywrapcp.DefaultRoutingSearchParameters()
+        params.first_solution_strategy = getattr(
+            routing_enums_pb2.FirstSolutionStrategy, self.first_solution
+        )
+        params.local_search_metaheuristic = getattr(
+            routing_enums_pb2.LocalSearchMetaheuristic, self.metaheuristic
+        )
+        limit = ctx.time_left() if ctx.time_limit is not None else self.default_time_limit
+        limit = max(0.01, limit - _MARGIN_S)
+        params.time_limit.FromMilliseconds(max(1, int(limit * 1000)))
+        assignment = routing.SolveWithParameters(params)
+        if assignment is None:
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=(
+                    f"ortools-routing: no solution found in {limit:.3g} s "
+                    f"(routing status {routing.status()})"
+                ),
+            )
+        routes: list[list[int]] = []
+        for v in range(m):
+            idx = routing.Start(v)
+            route = []
+            idx = assignment.Value(routing.NextVar(idx))
+            while not routing.IsEnd(idx):
+                route.append(int(node(idx)))
+                idx = assignment.Value(routing.NextVar(idx))
+            routes.append(route)
+        over = [
+            k
+            for k, r in enumerate(routes)
+            if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
+        ]
+        if over:  # cannot happen with the conservative rounding; never return a broken budget
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=f"ortools-routing: route(s) {over} exceed their budget after rescaling",
+            )
+        solution = Solution.from_indices(instance, routes)
+        ctx.report(best_cost=solution.total_cost)
+        return Result(  # the metaheuristic runs until the clock stops it
+            solution,
+            Status.TIME_LIMIT,
+            message=f"ortools-routing: {self.metaheuristic} for {limit:.3g} s",
+        )

@@ -1,0 +1,176 @@
+"""``pyvrp``: PyVRP's hybrid genetic search (HGS) behind our interface (optional extra).
+
+Install with ``pip install mrta-opt[peers]``; the name is always registered, and solving
+without PyVRP raises :class:`~mrta_opt.errors.SolverError`.
+
+The model
+    One depot, one client per site, one vehicle type per distinct budget (``num_available``
+    robots each). Distances are the cost matrix scaled to integers (``round(cost * scale)``).
+    Budgets go in the *duration* dimension: durations are the length matrix (cost plus service
+    times) rounded up, and ``shift_duration`` is the budget rounded down, so a route PyVRP finds
+    feasible is within budget in real numbers too. (``max_distance`` cannot carry the budget
+    here, because the distances carry the fleet term below.)
+Every robot used (an exact transformation)
+    PyVRP has no minimum-fleet option. Unless ``instance.allow_idle``, every site-to-site arc
+    costs an extra ``M = 2 * (largest scaled depot distance) + 1``. A solution with ``r`` routes
+    over ``n`` sites has ``n - r`` site-to-site arcs, so it pays ``(n - r) * M`` extra; cutting a
+    route in two at one arc adds at most ``2 * max depot distance < M`` of travel and saves
+    ``M``. So among feasible solutions more routes are always cheaper, the optimum uses all
+    ``min(m, n)`` robots, and with a fixed route count the extra is a constant: the optimum of
+    the transformed problem is the optimum of ours. The reported solution is rebuilt with
+    :meth:`Solution.from_indices`, which recomputes the costs from the real matrix (the same as
+    subtracting ``(n - m) * M`` and unscaling, without the rounding).
+Search
+    ``pyvrp.solve`` with ``MaxRuntime`` (the solve's time limit, else ``default_time_limit``)
+    and, if ``max_iterations`` is set, ``MaxIterations`` too, seeded by the solve's seed.
+    Status ``FEASIBLE`` when the iteration limit ended the search, ``TIME_LIMIT`` when the clock
+    did.
+
+With ``max_iterations`` set and a time limit that does not bind, the same seed gives the same
+solution; by default the search is time-bounded (``deterministic_with_seed = False``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..errors import SolverError
+from ..instance import Instance
+from ..result import Result, Status
+from ..solution import Solution
+from .base import BaseSolver, Context
+from .ortools_routing import scaled, scaled_budgets
+from .registry import register
+
+NOT_INSTALLED = "pyvrp: not installed; pip install mrta-opt[peers]"
+
+#: Seconds kept back from the time limit for building the model and reading the answer.
+_MARGIN_S = 0.05
+
+
+@register("pyvrp")
+@dataclass
+class PyVRPSolver(BaseSolver):
+    """PyVRP hybrid genetic search; budgets as shift durations, every robot used exactly."""
+
+    default_time_limit: float = 1.0
+    max_iterations: int | None = None
+    scale: float = 1000.0
+
+    name = "pyvrp"
+    description = "peer: PyVRP hybrid genetic search (optional extra mrta-opt[peers])"
+    #: Time-bounded by default; deterministic per seed when ``max_iterations`` stops it.
+    deterministic_with_seed: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        t = self.default_time_limit
+        if isinstance(t, bool) or not isinstance(t, int | float) or not t > 0:
+            raise SolverError(f"default_time_limit: must be > 0 seconds, got {t!r}")
+        it = self.max_iterations
+        if it is not None and (isinstance(it, bool) or not isinstance(it, int) or it < 1):
+            raise SolverError(f"max_iterations: must be an integer >= 1 or None, got {it!r}")
+        s = self.scale
+        if isinstance(s, bool) or not isinstance(s, int | float) or not s >= 1:
+            raise SolverError(f"scale: must be a number >= 1, got {s!r}")
+
+    def _solve(self, instance: Instance, ctx: Context) -> Result:
+        try:
+            import pyvrp
+            from pyvrp.stop import MaxIterations, MaxRuntime, MultipleCriteria
+        except ImportError:
+            raise SolverError(NOT_INSTALLED) from None
+
+        data, order, robots_of_type = problem_data(instance, self.scale, pyvrp)
+        limit = ctx.time_left() if ctx.time_limit is not None else self.default_time_limit
+        limit = max(0.01, limit - _MARGIN_S)
+        stop = MaxRuntime(limit)
+        if self.max_iterations is not None:
+            stop = MultipleCriteria([MaxIterations(self.max_iterations), stop])
+        res = pyvrp.solve(data, stop=stop, seed=ctx.seed, collect_stats=False, display=False)
+        best = res.best
+        if not best.is_feasible():
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=f"pyvrp: no feasible solution in {limit:.3g} s",
+            )
+        routes: list[list[int]] = [[] for _ in range(instance.n_robots)]
+        free = {t: list(ks) for t, ks in robots_of_type.items()}
+        for route in best.routes():
+            sites = [int(order[a.idx]) for a in route if a.is_client()]
+            if not sites:
+                continue
+            routes[free[route.vehicle_type()].pop(0)] = sites
+        if not instance.allow_idle and not all(routes):
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=(
+                    f"pyvrp: best solution in {limit:.3g} s leaves "
+                    f"{sum(not r for r in routes)} robot(s) idle"
+                ),
+            )
+        over = [
+            k
+            for k, r in enumerate(routes)
+            if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
+        ]
+        if over:  # cannot happen with the conservative rounding; never return a broken budget
+            return Result(
+                None,
+                Status.NO_SOLUTION,
+                message=f"pyvrp: route(s) {over} exceed their budget after rescaling",
+            )
+        solution = Solution.from_indices(instance, routes)
+        ctx.report(best_cost=solution.total_cost)
+        by_iterations = (
+            self.max_iterations is not None and res.num_iterations >= self.max_iterations
+        )
+        return Result(
+            solution,
+            Status.FEASIBLE if by_iterations else Status.TIME_LIMIT,
+            message=f"pyvrp: HGS, {res.num_iterations} iterations in {res.runtime:.3g} s",
+        )
+
+
+def problem_data(instance: Instance, scale: float, pyvrp):
+    """PyVRP ``ProblemData`` for ``instance``.
+
+    Returns ``(data, order, robots_of_type)``: ``order[c]`` is the matrix index of PyVRP client
+    ``c``, and ``robots_of_type[t]`` lists the robots of vehicle type ``t``.
+    """
+    depot, sites = instance.depot, instance.sites
+    nodes = np.r_[depot, sites]  # PyVRP location 0 is the depot, then the clients
+    dist = scaled(instance.cost[np.ix_(nodes, nodes)], scale)
+    dur = scaled(instance.length[np.ix_(nodes, nodes)], scale, up=True)
+    if not instance.allow_idle:
+        big = 2 * int(max(dist[0, 1:].max(), dist[1:, 0].max())) + 1
+        dist[1:, 1:] += big
+        np.fill_diagonal(dist, 0)
+    cap = int(min(dur.sum() + 1, 2**62))
+    caps = scaled_budgets(instance.budgets, scale, cap)
+    robots_of_type: dict[int, list[int]] = {}
+    types = []
+    for b in sorted(set(caps)):
+        ks = [k for k, c in enumerate(caps) if c == b]
+        robots_of_type[len(types)] = ks
+        types.append(
+            pyvrp.VehicleType(num_available=len(ks), start_depot=0, end_depot=0, shift_duration=b)
+        )
+    coords = instance.coords if instance.coords is not None else np.zeros((instance.n_nodes, 2))
+    locations = [pyvrp.Location(x=float(coords[v, 0]), y=float(coords[v, 1])) for v in nodes]
+    data = pyvrp.ProblemData(
+        locations=locations,
+        clients=[pyvrp.Client(location=q) for q in range(1, len(nodes))],
+        depots=[pyvrp.Depot(location=0)],
+        vehicle_types=types,
+        distance_matrices=[dist],
+        duration_matrices=[dur],
+    )
+    return data, sites, robots_of_type
+
+
+__all__ = ["NOT_INSTALLED", "PyVRPSolver", "problem_data"]
