@@ -24,13 +24,13 @@ Protocol
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import time
 from pathlib import Path
 
 import mrta_opt
 from mrta_opt.generate import paper_instance
+from mrta_opt.io.optima import proven_optima
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
@@ -38,15 +38,7 @@ SCALES = {"200x4": (200, 4, 1.0), "1000x8": (1000, 8, 5.0), "10000x20": (10_000,
 
 
 def optima() -> dict[str, float]:
-    path = INSTANCES / "optima.csv"
-    if not path.exists():
-        return {}
-    with path.open() as f:
-        return {
-            r["instance"]: float(r["value"])
-            for r in csv.DictReader(f)
-            if r.get("status") == "optimal"
-        }
+    return proven_optima(INSTANCES / "optima.csv")
 
 
 def timed(inst, solver, seed, time_limit=None):

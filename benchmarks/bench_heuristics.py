@@ -10,26 +10,18 @@ the proven optimum where ``instances/optima.csv`` has it. Times include validati
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import time
 from pathlib import Path
 
 import mrta_opt
+from mrta_opt.io.optima import proven_optima
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def optima() -> dict[str, float]:
-    path = ROOT / "instances" / "optima.csv"
-    if not path.exists():
-        return {}
-    with path.open() as f:
-        return {
-            r["instance"]: float(r["value"])
-            for r in csv.DictReader(f)
-            if r.get("status") == "optimal"
-        }
+    return proven_optima(ROOT / "instances" / "optima.csv")
 
 
 def main() -> None:

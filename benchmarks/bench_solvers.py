@@ -31,6 +31,7 @@ from pathlib import Path
 
 import mrta_opt
 from mrta_opt import solvers
+from mrta_opt.io.optima import proven_optima
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
@@ -46,15 +47,7 @@ DEFAULT_SOLVERS = ["cluster-2opt", "greedy", "ga", "cluster-ls", "ortools-routin
 
 
 def optima() -> dict[str, float]:
-    path = INSTANCES / "optima.csv"
-    if not path.exists():
-        return {}
-    with path.open() as f:
-        return {
-            r["instance"]: float(r["value"])
-            for r in csv.DictReader(f)
-            if r.get("status", "optimal") == "optimal"
-        }
+    return proven_optima(INSTANCES / "optima.csv")
 
 
 def lkh3() -> dict[tuple[str, int], float]:

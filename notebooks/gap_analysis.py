@@ -10,7 +10,6 @@
 # `MRTA_SMALL=1` (as CI sets it) runs three instances with short time limits.
 
 # %%
-import csv
 import os
 import statistics
 from pathlib import Path
@@ -22,6 +21,7 @@ import matplotlib.pyplot as plt
 
 import mrta_opt
 from mrta_opt import solvers
+from mrta_opt.io.optima import read_optima
 
 ROOT = Path(__file__).resolve().parents[1] if "__file__" in globals() else Path.cwd().parent
 SMALL = os.environ.get("MRTA_SMALL") == "1"
@@ -34,11 +34,11 @@ OUT.mkdir(exist_ok=True)
 # ## Proven optima
 
 # %%
-with open(ROOT / "instances" / "optima.csv") as f:
-    optima = {r["instance"]: r for r in csv.DictReader(f)}
+optima = read_optima(ROOT / "instances" / "optima.csv")
 for seed in SEEDS:
     r = optima[f"paper-s{seed}"]
-    print(f"paper-s{seed}: {r['status']:<8} value {float(r['value']):8.2f}  bound {float(r['bound']):8.2f}")
+    value, bound = float(r["value"]), float(r["bound"])
+    print(f"paper-s{seed}: {r['status']:<8} value {value:8.2f}  bound {bound:8.2f}")
 assert all(optima[f"paper-s{s}"]["status"] == "optimal" for s in SEEDS)
 
 # %% [markdown]
@@ -65,8 +65,9 @@ for name in HEURISTICS:
         gap = 100 * (res.total_cost - opt) / opt
         assert gap >= -1e-6, f"{name} beat a proven optimum on {inst.name}: a bug"
         gap = max(gap, 0.0)  # equal to the optimum up to float rounding
-        rows.append((name, seed, gap, res.metrics.crossings, res.metrics.load_balance,
-                     res.runtime_s))
+        rows.append(
+            (name, seed, gap, res.metrics.crossings, res.metrics.load_balance, res.runtime_s)
+        )
 
 # %%
 print(f"{'solver':<16}{'mean gap %':>11}{'max gap %':>10}{'mean cross':>11}{'median s':>9}")
@@ -77,9 +78,11 @@ for name in HEURISTICS:
         continue
     gaps = [r[2] for r in mine]
     summary[name] = gaps
-    print(f"{name:<16}{statistics.mean(gaps):>11.2f}{max(gaps):>10.2f}"
-          f"{statistics.mean(r[3] for r in mine):>11.1f}"
-          f"{statistics.median(r[5] for r in mine):>9.3f}")
+    print(
+        f"{name:<16}{statistics.mean(gaps):>11.2f}{max(gaps):>10.2f}"
+        f"{statistics.mean(r[3] for r in mine):>11.1f}"
+        f"{statistics.median(r[5] for r in mine):>9.3f}"
+    )
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.5))

@@ -85,5 +85,11 @@ def random_instance(seed: int) -> Instance:
     else:  # binding: between the farthest out-and-back trip and a fraction of one tour
         tour, _ = brute_force(Instance(cost=cost, n_robots=1))
         budget = max(depot_trip * (1.0 + 0.05 * mode), tour * (0.35 + 0.15 * mode) / m * 1.5)
-    return Instance(cost=cost, coords=coords, n_robots=m, budgets=budget, allow_idle=allow_idle,
-                    name=f"rand{seed}")
+    return Instance(
+        cost=cost,
+        coords=coords,
+        n_robots=m,
+        budgets=budget,
+        allow_idle=allow_idle,
+        name=f"rand{seed}",
+    )

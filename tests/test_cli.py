@@ -153,7 +153,10 @@ def test_console_script_runs_as_a_process(tmp_path):
     )
 
 
-GOOD = "NAME : t\nDIMENSION : 3\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n1 0 0\n2 3 4\n3 6 0\nEOF\n"
+GOOD = (
+    "NAME : t\nDIMENSION : 3\nEDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n"
+    "1 0 0\n2 3 4\n3 6 0\nEOF\n"
+)
 
 
 @pytest.mark.parametrize(

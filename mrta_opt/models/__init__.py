@@ -60,8 +60,9 @@ class LinearModel:
     def n_vars(self) -> int:
         return len(self.lb)
 
-    def add_vars(self, count: int, lb: float, ub: float, integer: bool, obj,
-                 prefix: str) -> np.ndarray:
+    def add_vars(
+        self, count: int, lb: float, ub: float, integer: bool, obj, prefix: str
+    ) -> np.ndarray:
         """Add ``count`` variables; returns their indices."""
         start = self.n_vars
         obj = np.broadcast_to(np.asarray(obj, dtype=float), (count,))
@@ -72,8 +73,9 @@ class LinearModel:
         self.var_names += [f"{prefix}{i}" for i in range(count)]
         return np.arange(start, start + count)
 
-    def add_row(self, index: Sequence[int], coef, lo: float = -np.inf, hi: float = np.inf,
-                name: str = "") -> Row:
+    def add_row(
+        self, index: Sequence[int], coef, lo: float = -np.inf, hi: float = np.inf, name: str = ""
+    ) -> Row:
         index = np.asarray(index, dtype=int)
         coef = np.broadcast_to(np.asarray(coef, dtype=float), index.shape).copy()
         row = Row(index, coef, float(lo), float(hi), name)

@@ -20,8 +20,16 @@ def components(n_nodes: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return connected_components(g, directed=False)[1]
 
 
-def depot_min_cuts(n_nodes: int, i: np.ndarray, j: np.ndarray, w: np.ndarray, depot: int,
-                   targets: np.ndarray, threshold: float, limit: int = 50) -> list[np.ndarray]:
+def depot_min_cuts(
+    n_nodes: int,
+    i: np.ndarray,
+    j: np.ndarray,
+    w: np.ndarray,
+    depot: int,
+    targets: np.ndarray,
+    threshold: float,
+    limit: int = 50,
+) -> list[np.ndarray]:
     """Node sets ``S`` (without the depot) whose boundary weight is below ``threshold``.
 
     For each target node not yet inside a found set, one maximum flow from the depot; the sink
@@ -31,8 +39,11 @@ def depot_min_cuts(n_nodes: int, i: np.ndarray, j: np.ndarray, w: np.ndarray, de
     cap = np.rint(np.asarray(w) * scale).astype(np.int64)
     keep = cap > 0
     i, j, cap = i[keep], j[keep], cap[keep]
-    g = csr_matrix((np.concatenate([cap, cap]), (np.concatenate([i, j]), np.concatenate([j, i]))),
-                   shape=(n_nodes, n_nodes), dtype=np.int64)
+    g = csr_matrix(
+        (np.concatenate([cap, cap]), (np.concatenate([i, j]), np.concatenate([j, i]))),
+        shape=(n_nodes, n_nodes),
+        dtype=np.int64,
+    )
     g.sum_duplicates()
     found: list[np.ndarray] = []
     covered = np.zeros(n_nodes, dtype=bool)
@@ -60,7 +71,7 @@ def _reachable(g: csr_matrix, source: int) -> np.ndarray:
     indptr, indices = g.indptr, g.indices
     while stack:
         v = stack.pop()
-        for u in indices[indptr[v]:indptr[v + 1]]:
+        for u in indices[indptr[v] : indptr[v + 1]]:
             if not seen[u]:
                 seen[u] = True
                 stack.append(u)

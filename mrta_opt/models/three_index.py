@@ -62,28 +62,43 @@ class ThreeIndex:
             for k in range(m):
                 a = self.idx[k, :, j][self.idx[k, :, j] >= 0]
                 b = self.idx[k, j, :][self.idx[k, j, :] >= 0]
-                model.add_row(np.concatenate([a, b]), np.r_[np.ones(len(a)), -np.ones(len(b))],
-                              0.0, 0.0, name=f"flow_{k}_{j}")
+                model.add_row(
+                    np.concatenate([a, b]),
+                    np.r_[np.ones(len(a)), -np.ones(len(b))],
+                    0.0,
+                    0.0,
+                    name=f"flow_{k}_{j}",
+                )
         for k in range(m):
             out = self.idx[k, d, s]
             back = self.idx[k, s, d]
             model.add_row(out, 1.0, 0.0 if inst.allow_idle else 1.0, 1.0, name=f"leave_{k}")
-            model.add_row(np.concatenate([out, back]), np.r_[np.ones(ns), -np.ones(ns)], 0.0, 0.0,
-                          name=f"return_{k}")
+            model.add_row(
+                np.concatenate([out, back]),
+                np.r_[np.ones(ns), -np.ones(ns)],
+                0.0,
+                0.0,
+                name=f"return_{k}",
+            )
             budget = float(inst.budgets[k])
             if np.isfinite(budget):
                 v = self.idx[k][ii, jj]
-                model.add_row(v, length[ii, jj], -np.inf, budget + budget_tol(budget),
-                              name=f"budget_{k}")
+                model.add_row(
+                    v, length[ii, jj], -np.inf, budget + budget_tol(budget), name=f"budget_{k}"
+                )
         pos = {int(j): t for t, j in enumerate(s)}
         for a in s:
             for b in s:
                 if a == b:
                     continue
                 arcs = self.idx[:, a, b]
-                model.add_row(np.r_[self.u[pos[a]], self.u[pos[b]], arcs],
-                              np.r_[1.0, -1.0, np.full(m, float(ns))], -np.inf, ns - 1.0,
-                              name=f"mtz_{a}_{b}")
+                model.add_row(
+                    np.r_[self.u[pos[a]], self.u[pos[b]], arcs],
+                    np.r_[1.0, -1.0, np.full(m, float(ns))],
+                    -np.inf,
+                    ns - 1.0,
+                    name=f"mtz_{a}_{b}",
+                )
         self._pos = pos
 
     def lazy_cuts(self, x: np.ndarray) -> list[Row]:

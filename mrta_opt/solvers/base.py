@@ -128,6 +128,15 @@ def infeasibility_proof(instance: Instance) -> str:
     return ""
 
 
+def routes_over_budget(instance: Instance, routes: list[list[int]]) -> list[int]:
+    """Robots whose route (matrix indices) is longer than their budget."""
+    return [
+        k
+        for k, r in enumerate(routes)
+        if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
+    ]
+
+
 def finalize(instance: Instance, result: Result) -> Result:
     """Validate ``result.solution`` against ``instance`` and attach its metrics.
 

@@ -33,7 +33,7 @@ from ..errors import SolverError
 from ..instance import Instance
 from ..result import Result, Status
 from ..solution import Solution
-from .base import BaseSolver, Context
+from .base import BaseSolver, Context, routes_over_budget
 from .registry import register
 
 FIRST_SOLUTIONS = ("PATH_CHEAPEST_ARC", "SAVINGS", "PARALLEL_CHEAPEST_INSERTION", "CHRISTOFIDES")
@@ -148,11 +148,7 @@ class OrToolsRouting(BaseSolver):
                 route.append(int(node(idx)))
                 idx = assignment.Value(routing.NextVar(idx))
             routes.append(route)
-        over = [
-            k
-            for k, r in enumerate(routes)
-            if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
-        ]
+        over = routes_over_budget(instance, routes)
         if over:  # cannot happen with the conservative rounding; never return a broken budget
             return Result(
                 None,

@@ -41,7 +41,7 @@ from ..errors import SolverError
 from ..instance import Instance
 from ..result import Result, Status
 from ..solution import Solution
-from .base import BaseSolver, Context
+from .base import BaseSolver, Context, routes_over_budget
 from .ortools_routing import scaled, scaled_budgets
 from .registry import register
 
@@ -113,11 +113,7 @@ class PyVRPSolver(BaseSolver):
                     f"{sum(not r for r in routes)} robot(s) idle"
                 ),
             )
-        over = [
-            k
-            for k, r in enumerate(routes)
-            if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
-        ]
+        over = routes_over_budget(instance, routes)
         if over:  # cannot happen with the conservative rounding; never return a broken budget
             return Result(
                 None,
