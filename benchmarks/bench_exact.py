@@ -1,14 +1,18 @@
 """Prove paper instances and TSPLIB single-robot cases with the exact solver, per backend.
 
-Protocol: fixed seed 0 (for the warm start), fixed time limit per solve, one solve per
-(instance, backend). Prints a table: instance, backend, status, value, bound, gap, time.
+Protocol: fixed seed 0 (for the warm start; default ``auto`` = cluster-ls when registered, else
+cluster-2opt), fixed time limit per solve, one solve per (instance, backend), run one at a
+time. Prints a table: instance, backend, status, value, bound, gap, time. Record the machine
+load (``uptime``) with the figures: the reference machine has 2 shared cores.
 
 Examples
 --------
 python benchmarks/bench_exact.py                       # paper-s0..s9 with scip and cbc
 python benchmarks/bench_exact.py --backend scip --tsplib eil51 berlin52
 python benchmarks/bench_exact.py --write-optima instances/optima.csv --backend scip
-python benchmarks/bench_exact.py --uniform 200 --robots 4 --backend scip  # 200 uniform sites
+python benchmarks/bench_exact.py --paper --uniform 200 --uniform-seeds 5 --robots 4 \
+    --backend scip --time-limit 120                    # 200 uniform sites, no budget
+python benchmarks/bench_exact.py --backend scip cbc highs --time-limit 100  # per-backend table
 
 ``instances/optima.csv`` (instance, n_robots, budget, value, bound, status, time_s, backend,
 formulation) was written by ``python benchmarks/bench_exact.py --backend scip --time-limit 300
@@ -42,15 +46,26 @@ def uniform_instance(n_sites: int, robots: int, seed: int) -> Instance:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--backend", nargs="+", default=["scip", "cbc"])
-    ap.add_argument("--paper", nargs="*", type=int, default=list(range(10)),
-                    help="paper-sN seeds from instances/ (default 0..9; none to skip)")
+    ap.add_argument(
+        "--paper",
+        nargs="*",
+        type=int,
+        default=list(range(10)),
+        help="paper-sN seeds from instances/ (default 0..9; none to skip)",
+    )
     ap.add_argument("--tsplib", nargs="*", default=[], help="TSPLIB names, one robot")
     ap.add_argument("--uniform", type=int, default=0, help="also N uniform sites, no budget")
     ap.add_argument("--uniform-seeds", type=int, default=3)
     ap.add_argument("--robots", type=int, default=4)
     ap.add_argument("--time-limit", type=float, default=120.0)
     ap.add_argument("--formulation", default="auto")
-    ap.add_argument("--warm-start", default="cluster-2opt", help="heuristic, or 'none'")
+    ap.add_argument("--warm-start", default="auto", help="heuristic, auto, or none")
+    ap.add_argument(
+        "--node-cuts",
+        choices=["default", "on", "off"],
+        default="default",
+        help="SCIP: separate subtour/budget cuts at fractional nodes too",
+    )
     ap.add_argument("--write-optima", type=Path, help="write proven paper optima to this CSV")
     args = ap.parse_args(argv)
 
@@ -65,49 +80,86 @@ def main(argv: list[str] | None = None) -> int:
 
     warm = None if args.warm_start == "none" else args.warm_start
     rows = []
-    head = (f"{'instance':<16}{'backend':<8}{'status':<12}{'value':>12}{'bound':>12}{'gap':>9}"
-            f"{'time_s':>9}")
+    head = (
+        f"{'instance':<16}{'backend':<8}{'status':<12}{'value':>12}{'bound':>12}{'gap':>9}"
+        f"{'time_s':>9}"
+    )
     print(head)
     print("-" * len(head))
     for backend in args.backend:
         for name, inst in cases:
-            solver = make("milp", backend=backend, formulation=args.formulation, warm_start=warm)
+            extra = {} if args.node_cuts == "default" else {"node_cuts": args.node_cuts == "on"}
+            solver = make(
+                "milp", backend=backend, formulation=args.formulation, warm_start=warm, **extra
+            )
             res = solver.solve(inst, seed=0, time_limit=args.time_limit)
             value = "-" if res.total_cost is None else f"{res.total_cost:.4f}"
             bound = "-" if res.lower_bound is None else f"{res.lower_bound:.4f}"
             gap = "-" if res.gap is None else f"{100 * res.gap:.3f}%"
-            print(f"{name:<16}{backend:<8}{res.status.value:<12}{value:>12}{bound:>12}{gap:>9}"
-                  f"{res.runtime_s:>9.2f}", flush=True)
+            print(
+                f"{name:<16}{backend:<8}{res.status.value:<12}{value:>12}{bound:>12}{gap:>9}"
+                f"{res.runtime_s:>9.2f}",
+                flush=True,
+            )
             rows.append((name, inst, backend, res))
     for backend in args.backend:
         times = [r.runtime_s for n, _, b, r in rows if b == backend and n.startswith("paper")]
-        proved = sum(1 for n, _, b, r in rows if b == backend and n.startswith("paper")
-                     and r.status.value == "optimal")
+        proved = sum(
+            1
+            for n, _, b, r in rows
+            if b == backend and n.startswith("paper") and r.status.value == "optimal"
+        )
         if times:
             median = statistics.median(times)
-            print(f"{backend}: paper proved {proved}/{len(times)}, median {median:.2f}"
-                  f" s, max {max(times):.2f} s")
+            print(
+                f"{backend}: paper proved {proved}/{len(times)}, median {median:.2f}"
+                f" s, max {max(times):.2f} s"
+            )
 
     if args.write_optima:
         best: dict[str, tuple] = {}
         for name, inst, backend, res in rows:
             if not name.startswith("paper") or res.solution is None:
                 continue
-            if name not in best or (res.status.value == "optimal" and best[name][3].status.value
-                                    != "optimal"):
+            if name not in best or (
+                res.status.value == "optimal" and best[name][3].status.value != "optimal"
+            ):
                 best[name] = (name, inst, backend, res)
         with open(args.write_optima, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["instance", "n_robots", "budget", "value", "bound", "status", "time_s",
-                        "backend", "formulation"])
+            w.writerow(
+                [
+                    "instance",
+                    "n_robots",
+                    "budget",
+                    "value",
+                    "bound",
+                    "status",
+                    "time_s",
+                    "backend",
+                    "formulation",
+                ]
+            )
             for name in sorted(best):
                 _, inst, backend, res = best[name]
-                w.writerow([name, inst.n_robots, f"{float(inst.budgets[0]):g}",
-                            f"{res.total_cost:.6f}", f"{res.lower_bound:.6f}", res.status.value,
-                            f"{res.runtime_s:.2f}", backend,
-                            make("milp", formulation=args.formulation).build(inst).name])
-        print(f"wrote {args.write_optima} (python benchmarks/bench_exact.py "
-              + " ".join(sys.argv[1:] if argv is None else argv) + ")")
+                w.writerow(
+                    [
+                        name,
+                        inst.n_robots,
+                        f"{float(inst.budgets[0]):g}",
+                        f"{res.total_cost:.6f}",
+                        f"{res.lower_bound:.6f}",
+                        res.status.value,
+                        f"{res.runtime_s:.2f}",
+                        backend,
+                        make("milp", formulation=args.formulation).build(inst).name,
+                    ]
+                )
+        print(
+            f"wrote {args.write_optima} (python benchmarks/bench_exact.py "
+            + " ".join(sys.argv[1:] if argv is None else argv)
+            + ")"
+        )
     return 0
 
 

@@ -12,7 +12,9 @@ infeasible-path cuts below valid. Rows: site degree 2, depot degree ``2m`` (``2.
 
 - subtour elimination ``x(δ(S)) >= 2`` for a cycle ``S`` not through the depot;
 - budget cut ``x(δ(S)) >= 4`` when even one robot's shortest tour of ``S`` exceeds ``B``
-  (proved exactly by Held-Karp for ``|S| <= 15``, else by a 1-tree bound): ``S`` needs two robots;
+  (proved exactly by Held-Karp for ``|S| <= 15``; for larger sets by a 1-tree bound, or, when
+  that is not enough and a solver has set :attr:`TwoIndex.tsp_bound`, by the lower bound that
+  callable returns, e.g. an exact TSP): ``S`` needs two robots;
 - infeasible-path cut ``x(P) <= |P| - 1`` for the shortest depot-anchored prefix ``P`` of a
   too-long route that cannot be completed within ``B`` (shortest-path completion), or the whole
   route if no prefix suffices.
@@ -89,6 +91,12 @@ class TwoIndex:
                       np.concatenate([np.ones(len(s)), 2 * np.ones(len(s))]),
                       lo, 2.0 * m, name="depot_degree")
         self._proved: dict[frozenset, bool] = {}
+        #: Optional ``f(nodes, budget) -> float``: a lower bound on the shortest closed tour
+        #: (``length`` metric) through the matrix indices ``nodes`` (depot first), exact where
+        #: it can be, used for sets too large for
+        #: Held-Karp whose 1-tree bound does not exceed the budget. Set by the solver, which
+        #: may stop early once the bound exceeds ``budget``; models never solve anything.
+        self.tsp_bound = None
 
     # -- helpers --------------------------------------------------------------------------------
     def _incident(self, j: int) -> tuple[np.ndarray, np.ndarray]:
@@ -119,11 +127,14 @@ class TwoIndex:
         if key not in self._proved:
             nodes = np.array([self.depot, *sorted(key)])
             d = self.instance.length[np.ix_(nodes, nodes)]
+            limit = self.budget + self.tol
             if len(key) <= cuts.HELD_KARP_MAX:
                 value = cuts.held_karp(d)
             else:
                 value = cuts.one_tree_bound(d, iterations=100)
-            self._proved[key] = value > self.budget + self.tol
+                if value <= limit and self.tsp_bound is not None:
+                    value = max(value, float(self.tsp_bound(nodes, limit)))
+            self._proved[key] = value > limit
         return self._proved[key]
 
     def _split(self, x: np.ndarray) -> tuple[list[list[int]], list[list[int]]]:

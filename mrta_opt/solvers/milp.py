@@ -4,18 +4,44 @@ Backends:
 
 ``scip`` (default)
     SCIP through OR-Tools MathOpt, a branch-and-cut: lazy cuts (subtours, budgets) are added in
-    a callback on each new incumbent. Proved the paper's 49-site, 4-robot, budget-500 instances
-    fastest in ``benchmarks/bench_exact.py``.
+    a callback on each new incumbent. Fastest measured here.
 ``cbc``
-    COIN-OR CBC through ``pywraplp``. It offers no callbacks, so lazy cuts mean a re-solve loop:
-    solve, separate the integral optimum, add the violated cuts, solve again. Works with every
-    formulation.
+    COIN-OR CBC through ``pywraplp``. It offers no callbacks (and ignores hints and
+    solver-specific parameters), so lazy cuts mean a re-solve loop: solve, separate the integral
+    optimum, add the violated cuts, solve again. The best validated solution so far (warm start
+    or a cut-free round) is kept across rounds and enters every round as the row
+    ``objective <= incumbent - tolerance``; a round infeasible under it proves the incumbent
+    optimal. After each round the LP relaxation with the new cuts is re-separated (GLOP).
+    Works with every formulation.
 ``highs``
     HiGHS through MathOpt, which ignores callbacks: the same re-solve loop as CBC.
 
 Before the MIP, a root loop solves the LP relaxation with GLOP and adds subtour and budget cuts
-violated by its fractional optimum (all backends). A heuristic solution (``warm_start``) is
-given to the backend as a hint and serves as incumbent until the MIP finds better.
+violated by its fractional optimum (all backends). A heuristic solution (``warm_start``,
+default ``"auto"``: ``cluster-ls`` when registered, else ``cluster-2opt``) is given to the
+backend as a hint and serves as incumbent until the MIP finds better.
+
+Budget cuts ``x(δ(S)) >= 4`` need a proof that one robot cannot tour ``S`` within the budget:
+Held-Karp up to 15 sites, else a 1-tree bound and, when that falls short, an exact
+single-robot TSP of ``S`` solved by this solver (same backend, capped at 30 s). Without the
+latter the re-solve loops stalled on paper-s1/s2, whose relaxations put 40 sites on one robot.
+
+Measured (``python benchmarks/bench_exact.py --backend scip cbc highs --time-limit 100``;
+2-core machine shared with other jobs, load average about 1.7-2, cluster-ls warm start),
+paper-s0..s9 (49 sites, 4 robots, budget 500, every robot used):
+
+=======  ======  ======  =======
+backend  proved  median  max
+=======  ======  ======  =======
+scip     10/10   1.0 s   3.0 s
+cbc      10/10   2.2 s   4.0 s
+highs    10/10   2.9 s   13.3 s
+=======  ======  ======  =======
+
+200 uniform sites, 4 robots, no budget (``python benchmarks/bench_exact.py --paper --uniform
+200 --uniform-seeds 5 --robots 4 --backend scip --time-limit 120``, load 2-3): scip proved all
+five in 12-111 s, median 18 s (seed 4 over 60 s; with ``node_cuts=True`` 10-78 s, median 24 s);
+cbc and highs proved seeds 0 and 1 in 25-47 s and not seed 4 in 120 s (gap about 1.5%).
 
 Formulations: ``two_index`` (symmetric costs, robots alike in budget; the strong one),
 ``three_index`` (Eq. 1 with per-robot budgets and MTZ, any cost matrix, small instances), or
@@ -39,8 +65,21 @@ from .base import BaseSolver, Context
 from .registry import register
 
 BACKENDS = ("scip", "cbc", "highs")
+#: Seconds at most for one exact single-robot TSP that proves a large set needs two robots.
+_TSP_ORACLE_LIMIT = 30.0
 FORMULATIONS = ("auto", "two_index", "three_index")
-WARM_STARTS = ("cluster-2opt", "greedy", None)
+#: ``"auto"``: the strongest heuristic registered (``cluster-ls`` if present, else
+#: ``cluster-2opt``); any other registered heuristic by name; ``None`` for no warm start.
+WARM_START_PREFERENCE = ("cluster-ls", "cluster-2opt")
+
+
+def _warm_start_name(name: str | None) -> str | None:
+    if name != "auto":
+        return name
+    from . import available
+
+    names = available()
+    return next((h for h in WARM_START_PREFERENCE if h in names), None)
 
 
 @dataclass
@@ -84,7 +123,18 @@ class _Cbc:
             if c:
                 obj.SetCoefficient(v, float(c))
         obj.SetMinimization()
+        self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
+        self._cutoff = None
         self.add_rows(model.rows)
+
+    def set_cutoff(self, value: float) -> None:
+        """Add (or move) the row ``objective <= value``: CBC has no cutoff parameter here."""
+        if self._cutoff is None:
+            self._cutoff = self.solver.RowConstraint(-self._inf, value, "cutoff")
+            for v, c in self._obj:
+                self._cutoff.SetCoefficient(v, c)
+        else:
+            self._cutoff.SetUb(value)
 
     def add_rows(self, rows: list[Row]) -> None:
         inf = self._inf
@@ -137,7 +187,18 @@ class _MathOpt:
             if c:
                 mo.objective.set_linear_coefficient(v, float(c))
         mo.objective.is_maximize = False
+        self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
+        self._cutoff = None
         self.add_rows(model.rows)
+
+    def set_cutoff(self, value: float) -> None:
+        """Add (or move) the row ``objective <= value`` (the re-solve loop's incumbent)."""
+        if self._cutoff is None:
+            self._cutoff = self.model.add_linear_constraint(ub=value, name="cutoff")
+            for v, c in self._obj:
+                self._cutoff.set_coefficient(v, c)
+        else:
+            self._cutoff.upper_bound = value
 
     def _terms(self, r: Row) -> dict:
         terms: dict = {}
@@ -162,6 +223,10 @@ class _MathOpt:
         )
         if self.solver_type != mo.SolverType.GSCIP and self.threads > 1:
             params.threads = self.threads
+        if self.solver_type == mo.SolverType.GSCIP and hint is not None:
+            # a warm start is near-optimal already; SCIP's primal heuristics then mostly cost
+            # time (200 uniform sites, seed 4: 51 s instead of 77 s)
+            params.heuristics = mo.Emphasis.OFF
         model_params = mo.ModelSolveParameters()
         if hint is not None:
             model_params.solution_hints.append(mo.SolutionHint(
@@ -244,8 +309,10 @@ class MilpSolver(BaseSolver):
         Stop when ``(value - bound) / value <= rel_gap``; the result is then ``OPTIMAL``
         within that gap. ``0`` proves optimality.
     warm_start
-        Heuristic solver whose solution starts the search: ``"cluster-2opt"``, ``"greedy"`` or
-        ``None``.
+        Heuristic solver whose solution starts the search and, with CBC and HiGHS, is the
+        objective cutoff: ``"auto"`` (default: ``cluster-ls`` if registered, else
+        ``cluster-2opt``), any registered heuristic by name (``"cluster-2opt"``,
+        ``"greedy"``, ...), or ``None``.
     root_cuts
         Cut rounds on the LP relaxation before branching (0 disables).
     node_cuts
@@ -263,7 +330,7 @@ class MilpSolver(BaseSolver):
     formulation: str = "auto"
     threads: int = 1
     rel_gap: float = 0.0
-    warm_start: str | None = "cluster-2opt"
+    warm_start: str | None = "auto"
     root_cuts: int = 50
     node_cuts: bool = False
     max_vars: int = 200_000
@@ -281,9 +348,13 @@ class MilpSolver(BaseSolver):
         if isinstance(self.rel_gap, bool) or not isinstance(self.rel_gap, int | float) or not (
                 0 <= self.rel_gap < 1):
             raise SolverError(f"rel_gap: must be a number in [0, 1), got {self.rel_gap!r}")
-        if self.warm_start not in WARM_STARTS:
-            raise SolverError(f"warm_start: must be 'cluster-2opt', 'greedy' or None, got "
-                              f"{self.warm_start!r}")
+        if self.warm_start is not None and self.warm_start != "auto":
+            from . import available
+
+            names = sorted(set(available()) - {self.name})
+            if self.warm_start not in names:
+                raise SolverError(f"warm_start: must be 'auto', None or a heuristic "
+                                  f"({', '.join(names)}), got {self.warm_start!r}")
         if not _is_int(self.root_cuts) or self.root_cuts < 0:
             raise SolverError(f"root_cuts: must be an integer >= 0, got {self.root_cuts!r}")
         if not _is_int(self.max_vars) or self.max_vars < 1:
@@ -316,8 +387,11 @@ class MilpSolver(BaseSolver):
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         form = self.build(instance)
+        if isinstance(form, TwoIndex) and form.bounded:
+            form.tsp_bound = self._tsp_bound(instance, ctx)
         model = form.model
         integral = bool(np.all(instance.cost == np.round(instance.cost)))
+        self._integral = integral
         messages: list[str] = []
 
         incumbent: list[list[int]] | None = None
@@ -365,17 +439,56 @@ class MilpSolver(BaseSolver):
     def _warm_start(self, instance, ctx, messages) -> list[list[int]] | None:
         from . import make
 
+        name = _warm_start_name(self.warm_start)
+        if name is None:
+            return None
         try:
-            heuristic = make(self.warm_start)
+            heuristic = make(name)
         except SolverError as exc:
             messages.append(f"warm start unavailable: {exc}")
             return None
         left = ctx.time_left()
         limit = None if math.isinf(left) else max(0.1, 0.1 * left)
+        if name == "cluster-ls" and instance.n_sites <= 300:
+            # under a time limit cluster-ls anneals until the limit; without one it stops by
+            # its stall rule, which is better and takes well under a second at this size
+            limit = None
         res = heuristic.solve(instance, seed=ctx.seed, time_limit=limit)
+        value = f"{res.total_cost:.6g}" if res.solution is not None else "none"
+        messages.append(f"warm start {name}: {value}")
         if res.solution is None:
             return None
         return res.solution.index_routes(instance)
+
+    def _tsp_bound(self, instance: Instance, ctx: Context):
+        """For :attr:`TwoIndex.tsp_bound`: prove a large site set's tour exceeds the budget.
+
+        Solves the set's single-robot TSP (length metric, no budget) with this solver's
+        backend and returns its lower bound (the optimum when proved). Budget cuts on sets too
+        large for Held-Karp are what the re-solve loops need on instances where one robot takes
+        most sites and the 1-tree bound falls just short of the budget.
+        """
+        from . import available
+
+        warm = "cluster-ls" if "cluster-ls" in available() else None
+
+        def bound(nodes, limit: float) -> float:
+            left = ctx.time_left()
+            if left < 0.5:
+                return -math.inf
+            nodes = np.asarray(nodes, dtype=int)
+            coords = None if instance.coords is None else np.asarray(instance.coords)[nodes]
+            sub = Instance(cost=np.array(instance.length[np.ix_(nodes, nodes)]), coords=coords,
+                           n_robots=1, name=f"{instance.name}:tsp{len(nodes) - 1}")
+            solver = MilpSolver(backend=self.backend, threads=self.threads, warm_start=warm,
+                                root_cuts=max(self.root_cuts, 20), verbose=False)
+            # capped: a timed-out sub-solve still returns a valid (weaker) bound
+            res = solver.solve(sub, seed=ctx.seed, time_limit=min(left, _TSP_ORACLE_LIMIT))
+            if res.lower_bound is None:
+                return -math.inf
+            return res.lower_bound - 1e-6 * max(1.0, abs(res.lower_bound))
+
+        return bound
 
     def _robot_order(self, instance: Instance, routes: list[list[int]]) -> list[list[int]]:
         """Routes in robot order; with equal budgets any order fits."""
@@ -427,13 +540,30 @@ class MilpSolver(BaseSolver):
         return out.kind == "limit"
 
     def _resolve_loop(self, form, backend, hint, state, ctx: Context) -> bool:
+        """Lazy cuts without callbacks: solve, separate, add the cuts, solve again.
+
+        The incumbent (warm start or the best cut-free integral solution of any round) is kept
+        across rounds and enters each solve as the row ``objective <= incumbent - delta``, so
+        the backend prunes with it from the first node; a round that is infeasible under that
+        row proves the incumbent optimal. After each round the LP relaxation with the new cuts
+        is re-separated (GLOP), so the next round starts from a stronger model.
+        """
+        lp = _Cbc(form.model, 1, 0.0, lp=True) if self.root_cuts and form.has_lazy else None
+        rounds = 0
         while True:
             if ctx.time_left() <= 0.05:
                 return True
+            cutoff = self._cutoff(state["best"])
+            if math.isfinite(cutoff):
+                backend.set_cutoff(cutoff)
             out = backend.solve(self._limit(ctx), hint)
+            rounds += 1
+            state["rounds"] = rounds
             if out.kind == "infeasible":
                 if state["routes"] is None:
                     state["infeasible"] = True
+                else:  # nothing better than the incumbent by more than the tolerance
+                    state["bound"] = max(state["bound"], state["best"])
                 return False
             if out.kind == "error":
                 raise SolverError(f"backend: {self.backend} stopped with an error")
@@ -442,23 +572,58 @@ class MilpSolver(BaseSolver):
                 return True
             x = np.rint(out.x)
             found = form.lazy_cuts(x)
-            if out.kind == "limit":
-                state["bound"] = max(state["bound"], out.bound)
-                if not found and out.value < state["best"]:
-                    state["best"], state["routes"] = out.value, form.routes(x)
-                return True
-            # optimal for the relaxed model: its value bounds the true optimum
+            if not found and out.value < state["best"]:
+                state["best"], state["routes"] = out.value, form.routes(x)
+                hint = x
+            # the round's bound holds for every solution under the cutoff, so with the
+            # incumbent it bounds the optimum (the final bound is min(bound, best))
             state["bound"] = max(state["bound"], out.bound)
+            if out.kind == "limit":
+                return True
             if not found:
-                if out.value < state["best"]:
-                    state["best"], state["routes"] = out.value, form.routes(x)
                 return False
-            if state["best"] - state["bound"] <= max(self.rel_gap * abs(state["best"]),
-                                                     1e-6 * max(1.0, abs(state["best"]))):
+            if self._closed(state):
                 return False
             form.model.rows.extend(found)
             backend.add_rows(found)
-            ctx.report(bound=state["bound"], best_cost=state["best"], cuts=len(found))
+            if lp is not None:
+                lp.add_rows(found)
+                more = self._lp_rounds(form, lp, ctx, rounds=5)
+                if more:
+                    backend.add_rows(more)
+            ctx.report(bound=state["bound"], best_cost=state["best"], cuts=len(found),
+                       round=rounds, kinds=sorted({r.name for r in found}))
+
+    def _lp_rounds(self, form, lp, ctx: Context, rounds: int) -> list[Row]:
+        """A few separation rounds on the LP relaxation; the cuts go into ``form.model``."""
+        added: list[Row] = []
+        for _ in range(rounds):
+            if ctx.time_left() < 1:
+                break
+            out = lp.solve(self._limit(ctx))
+            if out.x is None:
+                break
+            found = form.fractional_cuts(out.x)
+            if not found:
+                break
+            form.model.rows.extend(found)
+            lp.add_rows(found)
+            added.extend(found)
+        return added
+
+    def _tolerance(self, best: float) -> float:
+        return max(self.rel_gap * abs(best), 1e-6 * max(1.0, abs(best)))
+
+    def _closed(self, state) -> bool:
+        return state["best"] - state["bound"] <= self._tolerance(state["best"])
+
+    def _cutoff(self, best: float) -> float:
+        """Upper bound on the objective of any solution still worth finding."""
+        if not math.isfinite(best):
+            return math.inf
+        if self._integral:  # integral costs: the next better value is at most best - 1
+            return best - 1 + 1e-6
+        return best - self._tolerance(best)
 
     def _limit(self, ctx: Context) -> float:
         left = ctx.time_left()
