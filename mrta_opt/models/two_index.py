@@ -87,9 +87,13 @@ class TwoIndex:
             idx, coef = self._incident(j)
             model.add_row(idx, coef, 2.0, 2.0, name=f"degree_{j}")
         lo = 2.0 if inst.allow_idle else 2.0 * m
-        model.add_row(np.concatenate([self.xd, self.y]),
-                      np.concatenate([np.ones(len(s)), 2 * np.ones(len(s))]),
-                      lo, 2.0 * m, name="depot_degree")
+        model.add_row(
+            np.concatenate([self.xd, self.y]),
+            np.concatenate([np.ones(len(s)), 2 * np.ones(len(s))]),
+            lo,
+            2.0 * m,
+            name="depot_degree",
+        )
         self._proved: dict[frozenset, bool] = {}
         #: Optional ``f(nodes, budget) -> float``: a lower bound on the shortest closed tour
         #: (``length`` metric) through the matrix indices ``nodes`` (depot first), exact where

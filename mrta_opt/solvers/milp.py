@@ -26,22 +26,23 @@ Held-Karp up to 15 sites, else a 1-tree bound and, when that falls short, an exa
 single-robot TSP of ``S`` solved by this solver (same backend, capped at 30 s). Without the
 latter the re-solve loops stalled on paper-s1/s2, whose relaxations put 40 sites on one robot.
 
-Measured (``python benchmarks/bench_exact.py --backend scip cbc highs --time-limit 100``;
-2-core machine shared with other jobs, load average about 1.7-2, cluster-ls warm start),
-paper-s0..s9 (49 sites, 4 robots, budget 500, every robot used):
+Measured on a 2-core machine shared with other jobs (load average 1.7-2.1), cluster-ls warm
+start, paper-s0..s9 (49 sites, 4 robots, budget 500, every robot used); scip with primal
+heuristics off under a warm start (``python benchmarks/bench_exact.py --backend scip
+--uniform 200 --uniform-seeds 5 --robots 4 --time-limit 120``), cbc and highs from
+``python benchmarks/bench_exact.py --backend scip cbc highs --time-limit 100``:
 
 =======  ======  ======  =======
 backend  proved  median  max
 =======  ======  ======  =======
-scip     10/10   1.0 s   3.0 s
+scip     10/10   1.0 s   1.9 s
 cbc      10/10   2.2 s   4.0 s
 highs    10/10   2.9 s   13.3 s
 =======  ======  ======  =======
 
-200 uniform sites, 4 robots, no budget (``python benchmarks/bench_exact.py --paper --uniform
-200 --uniform-seeds 5 --robots 4 --backend scip --time-limit 120``, load 2-3): scip proved all
-five in 12-111 s, median 18 s (seed 4 over 60 s; with ``node_cuts=True`` 10-78 s, median 24 s);
-cbc and highs proved seeds 0 and 1 in 25-47 s and not seed 4 in 120 s (gap about 1.5%).
+200 uniform sites, 4 robots, no budget (same scip command): all five seeds proved in
+6.0-51 s, median 10.6 s (with SCIP's heuristics on: 12-111 s). cbc and highs proved seeds 0
+and 1 in 25-47 s and not seed 4 in 120 s (gap about 1.5%).
 
 Formulations: ``two_index`` (symmetric costs, robots alike in budget; the strong one),
 ``three_index`` (Eq. 1 with per-robot budgets and MTZ, any cost matrix, small instances), or
@@ -98,8 +99,14 @@ class _Cbc:
 
     callbacks = False
 
-    def __init__(self, model: LinearModel, threads: int, rel_gap: float, lp: bool = False,
-                 verbose: bool = False) -> None:
+    def __init__(
+        self,
+        model: LinearModel,
+        threads: int,
+        rel_gap: float,
+        lp: bool = False,
+        verbose: bool = False,
+    ) -> None:
         from ortools.linear_solver import pywraplp
 
         self.pywraplp = pywraplp
@@ -114,8 +121,9 @@ class _Cbc:
         inf = s.infinity()
         self.vars = [
             (s.NumVar if lp or not integer else s.IntVar)(lb, ub, name)
-            for lb, ub, integer, name in zip(model.lb, model.ub, model.integer, model.var_names,
-                                             strict=True)
+            for lb, ub, integer, name in zip(
+                model.lb, model.ub, model.integer, model.var_names, strict=True
+            )
         ]
         self._inf = inf
         obj = s.Objective()
@@ -139,8 +147,9 @@ class _Cbc:
     def add_rows(self, rows: list[Row]) -> None:
         inf = self._inf
         for r in rows:
-            ct = self.solver.RowConstraint(-inf if r.lo == -np.inf else r.lo,
-                                           inf if r.hi == np.inf else r.hi, "")
+            ct = self.solver.RowConstraint(
+                -inf if r.lo == -np.inf else r.lo, inf if r.hi == np.inf else r.hi, ""
+            )
             for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
                 ct.SetCoefficient(self.vars[i], ct.GetCoefficient(self.vars[i]) + c)
 
@@ -168,8 +177,9 @@ class _Cbc:
 class _MathOpt:
     """SCIP or HiGHS through MathOpt; SCIP takes lazy cuts in a callback."""
 
-    def __init__(self, model: LinearModel, backend: str, threads: int, rel_gap: float,
-                 verbose: bool = False) -> None:
+    def __init__(
+        self, model: LinearModel, backend: str, threads: int, rel_gap: float, verbose: bool = False
+    ) -> None:
         from ortools.math_opt.python import mathopt
 
         self.mathopt = mathopt
@@ -180,8 +190,9 @@ class _MathOpt:
         self.model = mo = mathopt.Model(name=model.name)
         self.vars = [
             mo.add_variable(lb=lb, ub=ub, is_integer=integer, name=name)
-            for lb, ub, integer, name in zip(model.lb, model.ub, model.integer, model.var_names,
-                                             strict=True)
+            for lb, ub, integer, name in zip(
+                model.lb, model.ub, model.integer, model.var_names, strict=True
+            )
         ]
         for v, c in zip(self.vars, model.obj, strict=True):
             if c:
@@ -213,8 +224,9 @@ class _MathOpt:
             for v, c in self._terms(r).items():
                 ct.set_coefficient(v, c)
 
-    def solve(self, time_limit: float, hint: np.ndarray | None = None, lazy=None,
-              user_cuts=None) -> _Outcome:
+    def solve(
+        self, time_limit: float, hint: np.ndarray | None = None, lazy=None, user_cuts=None
+    ) -> _Outcome:
         mo = self.mathopt
         params = mo.SolveParameters(
             time_limit=datetime.timedelta(seconds=max(time_limit, 0.01)),
@@ -229,8 +241,11 @@ class _MathOpt:
             params.heuristics = mo.Emphasis.OFF
         model_params = mo.ModelSolveParameters()
         if hint is not None:
-            model_params.solution_hints.append(mo.SolutionHint(
-                variable_values={v: float(h) for v, h in zip(self.vars, hint, strict=True)}))
+            model_params.solution_hints.append(
+                mo.SolutionHint(
+                    variable_values={v: float(h) for v, h in zip(self.vars, hint, strict=True)}
+                )
+            )
         kwargs = {}
         if lazy is not None:
             position = {v: i for i, v in enumerate(self.vars)}
@@ -251,20 +266,31 @@ class _MathOpt:
                 else:
                     rows, is_lazy = user_cuts(dense(data.solution)), False
                 for r in rows:
-                    res.generated_constraints.append(mo.GeneratedConstraint(
-                        terms=self._terms(r), lower_bound=r.lo, upper_bound=r.hi, is_lazy=is_lazy))
+                    res.generated_constraints.append(
+                        mo.GeneratedConstraint(
+                            terms=self._terms(r),
+                            lower_bound=r.lo,
+                            upper_bound=r.hi,
+                            is_lazy=is_lazy,
+                        )
+                    )
                 return res
 
             sparse = mo.SparseVectorFilter(skip_zero_values=True)
             events = {mo.Event.MIP_SOLUTION} | ({mo.Event.MIP_NODE} if user_cuts else set())
             kwargs = dict(
                 callback_reg=mo.CallbackRegistration(
-                    events=events, add_lazy_constraints=True, add_cuts=user_cuts is not None,
-                    mip_solution_filter=sparse, mip_node_filter=sparse),
+                    events=events,
+                    add_lazy_constraints=True,
+                    add_cuts=user_cuts is not None,
+                    mip_solution_filter=sparse,
+                    mip_node_filter=sparse,
+                ),
                 cb=callback,
             )
-        result = mo.solve(self.model, self.solver_type, params=params, model_params=model_params,
-                          **kwargs)
+        result = mo.solve(
+            self.model, self.solver_type, params=params, model_params=model_params, **kwargs
+        )
         reason = result.termination.reason
         bound = result.termination.objective_bounds.dual_bound
         if reason in (mo.TerminationReason.INFEASIBLE,):
@@ -338,23 +364,31 @@ class MilpSolver(BaseSolver):
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
-            raise SolverError(f"backend: unknown backend {self.backend!r}; choose from "
-                              f"{', '.join(BACKENDS)}")
+            raise SolverError(
+                f"backend: unknown backend {self.backend!r}; choose from {', '.join(BACKENDS)}"
+            )
         if self.formulation not in FORMULATIONS:
-            raise SolverError(f"formulation: unknown formulation {self.formulation!r}; choose "
-                              f"from {', '.join(FORMULATIONS)}")
+            raise SolverError(
+                f"formulation: unknown formulation {self.formulation!r}; choose "
+                f"from {', '.join(FORMULATIONS)}"
+            )
         if not _is_int(self.threads) or self.threads < 1:
             raise SolverError(f"threads: must be an integer >= 1, got {self.threads!r}")
-        if isinstance(self.rel_gap, bool) or not isinstance(self.rel_gap, int | float) or not (
-                0 <= self.rel_gap < 1):
+        if (
+            isinstance(self.rel_gap, bool)
+            or not isinstance(self.rel_gap, int | float)
+            or not (0 <= self.rel_gap < 1)
+        ):
             raise SolverError(f"rel_gap: must be a number in [0, 1), got {self.rel_gap!r}")
         if self.warm_start is not None and self.warm_start != "auto":
             from . import available
 
             names = sorted(set(available()) - {self.name})
             if self.warm_start not in names:
-                raise SolverError(f"warm_start: must be 'auto', None or a heuristic "
-                                  f"({', '.join(names)}), got {self.warm_start!r}")
+                raise SolverError(
+                    f"warm_start: must be 'auto', None or a heuristic "
+                    f"({', '.join(names)}), got {self.warm_start!r}"
+                )
         if not _is_int(self.root_cuts) or self.root_cuts < 0:
             raise SolverError(f"root_cuts: must be an integer >= 0, got {self.root_cuts!r}")
         if not _is_int(self.max_vars) or self.max_vars < 1:
@@ -370,18 +404,23 @@ class MilpSolver(BaseSolver):
             name = "two_index" if two_ok else "three_index"
         if name == "two_index":
             if not instance.symmetric:
-                raise SolverError("formulation: two_index needs a symmetric cost matrix; "
-                                  "use three_index")
+                raise SolverError(
+                    "formulation: two_index needs a symmetric cost matrix; use three_index"
+                )
             if np.unique(instance.budgets).size != 1:
-                raise SolverError("formulation: two_index needs one budget for all robots; "
-                                  "robots with different budgets need three_index")
+                raise SolverError(
+                    "formulation: two_index needs one budget for all robots; "
+                    "robots with different budgets need three_index"
+                )
             size = n * (n + 1) // 2
         else:
             size = n * (n - 1) * m + n
         if size > self.max_vars:
-            raise SolverError(f"formulation: {name} of {instance.name} needs about {size} "
-                              f"variables, over the limit max_vars={self.max_vars}"
-                              + ("; use two_index" if name == "three_index" and two_ok else ""))
+            raise SolverError(
+                f"formulation: {name} of {instance.name} needs about {size} "
+                f"variables, over the limit max_vars={self.max_vars}"
+                + ("; use two_index" if name == "three_index" and two_ok else "")
+            )
         return TwoIndex(instance) if name == "two_index" else ThreeIndex(instance)
 
     # -- solve ----------------------------------------------------------------------------------
@@ -417,8 +456,12 @@ class MilpSolver(BaseSolver):
         else:
             timed_out = self._resolve_loop(form, backend, hint, state, ctx)
         if state.get("infeasible"):
-            return Result(None, Status.INFEASIBLE, message="budget: the MILP proved that no "
-                          "assignment of sites to robots meets the budgets")
+            return Result(
+                None,
+                Status.INFEASIBLE,
+                message="budget: the MILP proved that no "
+                "assignment of sites to robots meets the budgets",
+            )
 
         bound = state["bound"]
         if integral and math.isfinite(bound):
@@ -429,12 +472,17 @@ class MilpSolver(BaseSolver):
         lower = None if not math.isfinite(bound) else float(bound)
         if routes is None:
             status = Status.TIME_LIMIT if timed_out else Status.NO_SOLUTION
-            return Result(None, status, lower_bound=lower,
-                          message="; ".join(messages + ["no solution found"]))
+            return Result(
+                None, status, lower_bound=lower, message="; ".join(messages + ["no solution found"])
+            )
         proved = best - bound <= max(self.rel_gap * abs(best), 1e-6 * max(1.0, abs(best)))
         status = Status.OPTIMAL if proved else (Status.TIME_LIMIT if timed_out else Status.FEASIBLE)
-        return Result(Solution.from_indices(instance, self._robot_order(instance, routes)), status,
-                      lower_bound=lower, message="; ".join(messages))
+        return Result(
+            Solution.from_indices(instance, self._robot_order(instance, routes)),
+            status,
+            lower_bound=lower,
+            message="; ".join(messages),
+        )
 
     def _warm_start(self, instance, ctx, messages) -> list[list[int]] | None:
         from . import make
@@ -478,10 +526,19 @@ class MilpSolver(BaseSolver):
                 return -math.inf
             nodes = np.asarray(nodes, dtype=int)
             coords = None if instance.coords is None else np.asarray(instance.coords)[nodes]
-            sub = Instance(cost=np.array(instance.length[np.ix_(nodes, nodes)]), coords=coords,
-                           n_robots=1, name=f"{instance.name}:tsp{len(nodes) - 1}")
-            solver = MilpSolver(backend=self.backend, threads=self.threads, warm_start=warm,
-                                root_cuts=max(self.root_cuts, 20), verbose=False)
+            sub = Instance(
+                cost=np.array(instance.length[np.ix_(nodes, nodes)]),
+                coords=coords,
+                n_robots=1,
+                name=f"{instance.name}:tsp{len(nodes) - 1}",
+            )
+            solver = MilpSolver(
+                backend=self.backend,
+                threads=self.threads,
+                warm_start=warm,
+                root_cuts=max(self.root_cuts, 20),
+                verbose=False,
+            )
             # capped: a timed-out sub-solve still returns a valid (weaker) bound
             res = solver.solve(sub, seed=ctx.seed, time_limit=min(left, _TSP_ORACLE_LIMIT))
             if res.lower_bound is None:
@@ -522,6 +579,7 @@ class MilpSolver(BaseSolver):
 
         cut = None
         if self.node_cuts:
+
             def cut(x: np.ndarray) -> list[Row]:
                 return form.fractional_cuts(x, limit=20, min_cut=False)
 
@@ -591,8 +649,13 @@ class MilpSolver(BaseSolver):
                 more = self._lp_rounds(form, lp, ctx, rounds=5)
                 if more:
                     backend.add_rows(more)
-            ctx.report(bound=state["bound"], best_cost=state["best"], cuts=len(found),
-                       round=rounds, kinds=sorted({r.name for r in found}))
+            ctx.report(
+                bound=state["bound"],
+                best_cost=state["best"],
+                cuts=len(found),
+                round=rounds,
+                kinds=sorted({r.name for r in found}),
+            )
 
     def _lp_rounds(self, form, lp, ctx: Context, rounds: int) -> list[Row]:
         """A few separation rounds on the LP relaxation; the cuts go into ``form.model``."""

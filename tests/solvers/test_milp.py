@@ -122,8 +122,14 @@ def test_service_times_count_against_budgets(backend):
     xy = rng.uniform(0, 100, (7, 2))
     cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
     service = np.r_[0, rng.uniform(5, 20, 6)]
-    inst = Instance(cost=cost, coords=xy, n_robots=2, service_times=service,
-                    budgets=0.8 * brute_force(Instance(cost=cost))[0], allow_idle=True)
+    inst = Instance(
+        cost=cost,
+        coords=xy,
+        n_robots=2,
+        service_times=service,
+        budgets=0.8 * brute_force(Instance(cost=cost))[0],
+        allow_idle=True,
+    )
     best, _ = brute_force(inst)
     res = make("milp", backend=backend, warm_start=None).solve(inst)
     if math.isinf(best):
@@ -214,8 +220,9 @@ def test_time_limit_reports_incumbent_and_bound(backend):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", [DEFAULT_BACKEND] if SMALL else BACKENDS)
-@pytest.mark.parametrize("name, optimum",
-                         [("eil51", 426)] + ([] if SMALL else [("berlin52", 7542)]))
+@pytest.mark.parametrize(
+    "name, optimum", [("eil51", 426)] + ([] if SMALL else [("berlin52", 7542)])
+)
 def test_tsplib_optima(backend, name, optimum):
     inst = tsplib_instance(name)
     assert inst.n_robots == 1
@@ -230,8 +237,9 @@ OPTIMA = Path(__file__).resolve().parents[2] / "instances" / "optima.csv"
 
 def paper_optima() -> dict[str, float]:
     with open(OPTIMA) as fh:
-        return {r["instance"]: float(r["value"]) for r in csv.DictReader(fh)
-                if r["status"] == "optimal"}
+        return {
+            r["instance"]: float(r["value"]) for r in csv.DictReader(fh) if r["status"] == "optimal"
+        }
 
 
 @pytest.mark.slow
@@ -260,8 +268,9 @@ def test_paper_instances_proven_within_60s(backend):
 def test_uniform_sites_no_budget_proven():
     """200 uniform sites, 4 robots, no budget (``MRTA_SMALL=1``: 60 sites), default backend.
 
-    The issue's target is 60 s; measured median is below it but not every seed (see the
-    ``milp`` module docstring), so the test allows 300 s and checks the proof.
+    The issue's target is 60 s, met by the benchmark on seeds 0-4 (6-51 s, see the ``milp``
+    module docstring) but with little margin on a shared machine, so the test allows 300 s and
+    checks the proof.
     """
     n, limit = (60, 60) if SMALL else (200, 300)
     for seed in [0] if SMALL else [0, 1]:
