@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import euclidean, uniform
+from helpers import euclidean, paper_files, uniform
 
-from mrta_opt import solve
+from mrta_opt import load_instance, solve
 from mrta_opt.instance import Instance
+from mrta_opt.io.results import JSON_KEYS, to_record
 from mrta_opt.result import Status
 from mrta_opt.search import two_opt
 from mrta_opt.solvers.cluster_2opt import ClusterTwoOpt, repair_budgets
@@ -27,6 +28,19 @@ def test_valid_on_paper_scenario(solver, seed):
     assert all(routes)  # every robot used
     assert res.total_cost == pytest.approx(sum(inst.route_cost([v - 1 for v in r]) for r in routes))
     assert max(res.metrics.route_lengths) <= 500 + 1e-9
+
+
+@pytest.mark.parametrize("solver", HEURISTICS)
+@pytest.mark.parametrize("path", paper_files(), ids=lambda p: p.stem)
+def test_bundled_paper_instances_solve_and_costs_recompute(solver, path):
+    inst = load_instance(path)
+    res = solve(inst, solver=solver, seed=0)
+    assert res.status is Status.FEASIBLE and all(res.solution.routes)
+    recomputed = [inst.route_cost(r) for r in res.solution.index_routes(inst)]
+    assert list(res.route_costs) == pytest.approx(recomputed, rel=1e-12)
+    assert res.total_cost == pytest.approx(sum(recomputed), rel=1e-12)
+    record = to_record(inst, res)
+    assert tuple(record) == JSON_KEYS and record["total_cost"] == res.total_cost
 
 
 @pytest.mark.parametrize("solver", HEURISTICS)
