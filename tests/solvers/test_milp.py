@@ -243,7 +243,6 @@ def paper_optima() -> dict[str, float]:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not OPTIMA.exists(), reason="instances/optima.csv not written yet")
 @pytest.mark.parametrize("backend", [DEFAULT_BACKEND] if SMALL else BACKENDS)
 def test_paper_instances_proven_within_60s(backend):
     """The issue's target: every paper instance proved in <= 60 s (CBC included).
@@ -281,7 +280,6 @@ def test_uniform_sites_no_budget_proven():
         assert res.gap == pytest.approx(0, abs=1e-9)
 
 
-@pytest.mark.skipif(not OPTIMA.exists(), reason="instances/optima.csv not written yet")
 @pytest.mark.parametrize("heuristic", ["cluster-2opt", "greedy"])
 def test_no_heuristic_below_a_proven_optimum(heuristic):
     import csv
