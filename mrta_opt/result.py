@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field
 
 from .metrics import Metrics
@@ -102,7 +101,3 @@ class Result:
         if self.message:
             lines.append(self.message)
         return "\n".join(lines)
-
-
-def finite_or_none(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
