@@ -3,18 +3,21 @@
 Protocol
     * paper-s0..s9 (49 sites, 4 robots, budget 500): instance ``paper-sS`` solved with seed
       ``S`` (``--seeds-per-instance K`` adds seeds ``S+100, S+200, ...``). Per solver and
-      instance: median wall time of ``--repeats`` solves after one untimed warm-up, cost, gap to
-      the proven optimum (``instances/optima.csv``, status ``optimal``; ``--prove`` solves the
-      missing ones with ``milp`` first), load balance, crossings. Summary: mean gap, mean
-      crossings, mean load balance, median time. ``cluster-ls`` runs with its defaults (no time
-      limit: it stops on its own stall criterion), unless ``--paper-time-limit`` is given.
+      instance: median wall time of ``--repeats`` solves after one untimed warm-up, cost, excess
+      over the proven optimum (``(cost - optimum) / optimum``, :func:`mrta_opt.metrics.excess`;
+      ``instances/optima.csv``, status ``optimal``; ``--prove`` solves the missing ones with
+      ``milp`` first), load balance, crossings. Summary: mean excess, mean crossings, mean load
+      balance, median time. ``cluster-ls`` runs with its defaults (no time limit: it stops on
+      its own stall criterion), unless ``--paper-time-limit`` is given.
     * Scale (``--scale``, default ``200x4``): uniform sites in ``[0, 100]^2``, depot at the
       origin, no budget, every robot used, seed 0; each solver once with the size's time limit
       (200x4: 1 s, 1000x8: 5 s, 10000x20: 60 s; ``cluster-2opt`` ignores it). Reported: cost,
-      gap to the best cost of the run, gap to a lower bound with ``--bound`` (the LP bound of
-      :mod:`mrta_opt.bounds`), crossings, load balance, wall time.
-    * Times are wall-clock seconds of ``mrta_opt.solve`` (validation and metrics included). The
-      machine may be shared: compare solvers within one run, not across runs.
+      excess over the best cost of the run, with ``--bound`` the gap ``(cost - bound) / cost``
+      to :func:`mrta_opt.bounds.lower_bound` (:func:`mrta_opt.metrics.gap`), crossings, load
+      balance, wall time.
+    * Times are wall-clock seconds of ``mrta_opt.solve`` (validation and metrics included; no
+      bound: ``bound=None``). The machine may be shared: compare solvers within one run, not
+      across runs.
 
     python benchmarks/bench_cluster_ls.py                         # paper + 200x4
     python benchmarks/bench_cluster_ls.py --scale 200x4 1000x8 10000x20 --no-paper
@@ -31,6 +34,7 @@ from pathlib import Path
 import mrta_opt
 from mrta_opt.generate import paper_instance
 from mrta_opt.io.optima import proven_optima
+from mrta_opt.metrics import excess, gap
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
@@ -43,7 +47,7 @@ def optima() -> dict[str, float]:
 
 def timed(inst, solver, seed, time_limit=None):
     t = time.perf_counter()
-    res = mrta_opt.solve(inst, solver=solver, seed=seed, time_limit=time_limit)
+    res = mrta_opt.solve(inst, solver=solver, seed=seed, time_limit=time_limit, bound=None)
     return res, time.perf_counter() - t
 
 
@@ -53,18 +57,18 @@ def paper(args) -> None:
     if args.prove:
         for inst in insts:
             if inst.name not in best:
-                res = mrta_opt.solve(inst, solver="milp", seed=0, time_limit=600)
+                res = mrta_opt.solve(inst, solver="milp", seed=0, time_limit=600, bound=None)
                 if res.status is mrta_opt.Status.OPTIMAL:
                     best[inst.name] = res.total_cost
                 print(f"milp {inst.name}: {res.status.value} {res.total_cost}", flush=True)
     print(
         f"\npaper-s0..s9{'' if best else ' (no instances/optima.csv: cost only)'}\n"
-        f"{'solver':<16}{'instance':<11}{'seed':>5}{'median ms':>10}{'cost':>10}{'gap %':>8}"
+        f"{'solver':<16}{'instance':<11}{'seed':>5}{'median ms':>10}{'cost':>10}{'excess %':>9}"
         f"{'balance':>9}{'cross':>6}"
     )
     summary = {}
     for solver in args.solvers:
-        mrta_opt.solve(insts[0], solver=solver, seed=0, time_limit=args.paper_time_limit)
+        timed(insts[0], solver, 0, args.paper_time_limit)  # untimed warm-up
         rows = []
         for s, inst in enumerate(insts):
             for extra in range(args.seeds_per_instance):
@@ -77,29 +81,29 @@ def paper(args) -> None:
                     print(f"{solver:<16}{inst.name:<11}{seed:>5}  {res.status.value}")
                     continue
                 mt = res.metrics
-                gap = 100 * (mt.total_cost / best[inst.name] - 1) if inst.name in best else None
-                rows.append((statistics.median(times), gap, mt.load_balance, mt.crossings))
+                over = 100 * excess(mt.total_cost, best[inst.name]) if inst.name in best else None
+                rows.append((statistics.median(times), over, mt.load_balance, mt.crossings))
                 print(
                     f"{solver:<16}{inst.name:<11}{seed:>5}{1000 * rows[-1][0]:>10.1f}"
-                    f"{mt.total_cost:>10.2f}{'-' if gap is None else f'{gap:.2f}':>8}"
+                    f"{mt.total_cost:>10.2f}{'-' if over is None else f'{over:.2f}':>9}"
                     f"{mt.load_balance:>9.1f}{mt.crossings:>6}",
                     flush=True,
                 )
-        gaps = [r[1] for r in rows if r[1] is not None]
+        excesses = [r[1] for r in rows if r[1] is not None]
         summary[solver] = (
-            statistics.mean(gaps) if gaps else None,
+            statistics.mean(excesses) if excesses else None,
             statistics.mean(r[3] for r in rows) if rows else None,
             statistics.mean(r[2] for r in rows) if rows else None,
             statistics.median(r[0] for r in rows) if rows else None,
             len(rows),
         )
     print(
-        f"\n{'solver':<16}{'mean gap %':>11}{'mean cross':>11}{'mean balance':>13}"
+        f"\n{'solver':<16}{'mean excess %':>14}{'mean cross':>11}{'mean balance':>13}"
         f"{'median ms':>10}{'solved':>7}"
     )
-    for solver, (g, x, b, t, k) in summary.items():
+    for solver, (e, x, b, t, k) in summary.items():
         print(
-            f"{solver:<16}{'-' if g is None else f'{g:.3f}':>11}{x:>11.2f}{b:>13.1f}"
+            f"{solver:<16}{'-' if e is None else f'{e:.3f}':>14}{x:>11.2f}{b:>13.1f}"
             f"{1000 * t:>10.1f}{k:>7}"
         )
 
@@ -107,8 +111,8 @@ def paper(args) -> None:
 def scale(args) -> None:
     print(
         f"\nscale: uniform [0,100]^2, depot (0,0), no budget, every robot used, seed {args.seed}\n"
-        f"{'size':<10}{'solver':<16}{'limit s':>8}{'time s':>8}{'cost':>11}{'vs best %':>10}"
-        f"{'vs bound %':>11}{'cross':>6}{'balance':>9}  status"
+        f"{'size':<10}{'solver':<16}{'limit s':>8}{'time s':>8}{'cost':>11}{'excess best %':>14}"
+        f"{'gap bound %':>12}{'cross':>6}{'balance':>9}  status"
     )
     for key in args.scale:
         n, m, limit = SCALES[key]
@@ -116,7 +120,7 @@ def scale(args) -> None:
         inst = paper_instance(sites=n, robots=m, budget=None, seed=args.seed)
         build = time.perf_counter() - t
         for solver in args.solvers:  # warm-up on a small instance (imports, compiled kernels)
-            mrta_opt.solve(paper_instance(30, m, None, 1), solver=solver, seed=0, time_limit=0.2)
+            timed(paper_instance(30, m, None, 1), solver, 0, 0.2)
         bound = None
         if args.bound:
             from mrta_opt.bounds import lower_bound
@@ -133,16 +137,16 @@ def scale(args) -> None:
                 print(f"{key:<10}{solver:<16}{limit:>8g}{dt:>8.2f}{'-':>11}  {res.status.value}")
                 continue
             mt = res.metrics
-            vs_best = 100 * (mt.total_cost / best - 1)
-            vs_bound = "-" if bound is None else f"{100 * (mt.total_cost / bound - 1):.2f}"
+            over_best = 100 * excess(mt.total_cost, best)
+            to_bound = "-" if bound is None else f"{100 * gap(mt.total_cost, bound):.2f}"
             print(
                 f"{key:<10}{solver:<16}{limit:>8g}{dt:>8.2f}{mt.total_cost:>11.2f}"
-                f"{vs_best:>10.2f}{vs_bound:>11}{mt.crossings:>6}{mt.load_balance:>9.1f}"
+                f"{over_best:>14.2f}{to_bound:>12}{mt.crossings:>6}{mt.load_balance:>9.1f}"
                 f"  {res.status.value}",
                 flush=True,
             )
         note = f"  (instance built in {build:.1f} s"
-        print(note + ("" if bound is None else f"; LP lower bound {bound:.2f}") + ")")
+        print(note + ("" if bound is None else f"; lower bound {bound:.2f}") + ")")
 
 
 def main() -> None:
@@ -157,7 +161,7 @@ def main() -> None:
         "--scale", nargs="*", default=["200x4"], choices=sorted(SCALES), help="scale runs"
     )
     ap.add_argument("--seed", type=int, default=0, help="seed of the scale instances and runs")
-    ap.add_argument("--bound", action="store_true", help="LP lower bound for the scale runs")
+    ap.add_argument("--bound", action="store_true", help="lower bound (gap) for the scale runs")
     ap.add_argument("--bound-time", type=float, default=60.0)
     args = ap.parse_args()
     if args.paper:

@@ -2,12 +2,14 @@
 
 Protocol
     * paper-s0..s9 (49 sites, 4 robots, budget 500): instance ``paper-sS`` is solved with seed
-      ``S``. Per solver: mean gap to the proven optimum (``instances/optima.csv``, rows with
-      status ``optimal``; ``-`` where there is none), mean gap to the best cost any solver found
-      in this run, mean crossings, mean load balance, median wall time, and how many instances it
-      solved. Gaps average over solved instances only.
+      ``S``. Per solver: mean excess over the proven optimum (``(cost - optimum) / optimum``,
+      :func:`mrta_opt.metrics.excess`; ``instances/optima.csv``, rows with status ``optimal``;
+      ``-`` where there is none), mean excess over the best cost any solver found in this run,
+      mean crossings, mean load balance, median wall time, and how many instances it solved.
+      Excesses average over solved instances only. (A solver's ``gap`` is something else: the
+      distance to its own lower bound; no bound is computed here.)
     * TSPLIB eil51, berlin52, eil76, rat99, kroA100 with m = 3 and 5 robots (node 1 is the depot,
-      every robot used, no budget; TSPLIB nint distances), seed 0: each solver's gap to the
+      every robot used, no budget; TSPLIB nint distances), seed 0: each solver's excess over the
       best known value of LKH-3 (see ``LKH3`` below), which solves exactly this problem.
     * One time limit per solver (``--time-limit``, overridden per solver by ``--limit
       NAME=SECONDS``); deterministic constructions (``cluster-2opt``, ``greedy``) ignore it.
@@ -32,6 +34,7 @@ from pathlib import Path
 import mrta_opt
 from mrta_opt import solvers
 from mrta_opt.io.optima import proven_optima
+from mrta_opt.metrics import excess
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
@@ -59,7 +62,7 @@ def lkh3() -> dict[tuple[str, int], float]:
 
 def run(name: str, inst, seed: int, limit: float) -> dict:
     t = time.perf_counter()
-    res = mrta_opt.solve(inst, solver=name, seed=seed, time_limit=limit)
+    res = mrta_opt.solve(inst, solver=name, seed=seed, time_limit=limit, bound=None)
     wall = time.perf_counter() - t
     mt = res.metrics
     return {
@@ -77,11 +80,12 @@ def run(name: str, inst, seed: int, limit: float) -> dict:
     }
 
 
-def pct(value: float | None, ref: float | None) -> float | None:
+def excess_pct(value: float | None, ref: float | None) -> float | None:
+    """:func:`~mrta_opt.metrics.excess` in percent, ``None`` without both numbers."""
     if value is None or not ref:
         return None
-    gap = 100 * (value / ref - 1)
-    return 0.0 if abs(gap) < 1e-4 else gap  # optima.csv has 6 decimals: no "-0.00"
+    e = 100 * excess(value, ref)
+    return 0.0 if abs(e) < 1e-4 else e  # optima.csv has 6 decimals: no "-0.00"
 
 
 def fmt(x: float | None, spec: str) -> str:
@@ -124,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
     warnings.simplefilter("ignore")  # PyVRP penalty warnings on tight instances
     warm = mrta_opt.load_instance(INSTANCES / "paper-s0.vrp")
     for name in names:  # untimed warm-up: imports, numba compilation, thread pools
-        mrta_opt.solve(warm, solver=name, seed=0, time_limit=min(limits[name], 0.5))
+        mrta_opt.solve(warm, solver=name, seed=0, time_limit=min(limits[name], 0.5), bound=None)
 
     print(f"mrta-opt {mrta_opt.__version__}, python {sys.version.split()[0]}")
     print("time limits: " + ", ".join(f"{s} {limits[s]:g} s" for s in names))
@@ -158,12 +162,12 @@ def paper_table(names: list[str], limits: dict[str, float], seeds: list[int]) ->
         "49 sites, 4 robots, budget 500)"
     )
     print(
-        "gap opt: to the proven optimum of instances/optima.csv"
+        "excess opt: (cost - optimum) / optimum, the proven optimum of instances/optima.csv"
         + (f" ({len(best)} known)" if best else " (file missing: no proven optima)")
-        + "; gap best: to the best cost any solver found in this run"
+        + "; excess best: over the best cost any solver found in this run"
     )
     head = (
-        f"{'solver':<16}{'limit s':>8}{'solved':>7}{'gap opt %':>10}{'gap best %':>11}"
+        f"{'solver':<16}{'limit s':>8}{'solved':>7}{'excess opt %':>13}{'excess best %':>14}"
         f"{'cross':>7}{'balance':>9}{'median s':>9}"
     )
     print(head)
@@ -171,11 +175,11 @@ def paper_table(names: list[str], limits: dict[str, float], seeds: list[int]) ->
     for name in names:
         mine = [r for r in rows if r["solver"] == name]
         ok = [r for r in mine if r["cost"] is not None]
-        gap_opt = mean(pct(r["cost"], best.get(r["instance"])) for r in ok)
-        gap_best = mean(pct(r["cost"], found.get(r["instance"])) for r in ok)
+        excess_opt = mean(excess_pct(r["cost"], best.get(r["instance"])) for r in ok)
+        excess_best = mean(excess_pct(r["cost"], found.get(r["instance"])) for r in ok)
         print(
             f"{name:<16}{limits[name]:>8g}{f'{len(ok)}/{len(mine)}':>7}"
-            f"{fmt(gap_opt, '.2f'):>10}{fmt(gap_best, '.2f'):>11}"
+            f"{fmt(excess_opt, '.2f'):>13}{fmt(excess_best, '.2f'):>14}"
             f"{fmt(mean(r['crossings'] for r in ok), '.1f'):>7}"
             f"{fmt(mean(r['load_balance'] for r in ok), '.1f'):>9}"
             f"{statistics.median(r['time_s'] for r in mine):>9.3f}"
@@ -193,7 +197,7 @@ def tsplib_table(
         cases += [(f, m, base.with_fleet(robots=m)) for m in robots]
     rows = [run(name, inst, 0, limits[name]) for name in names for _, _, inst in cases]
     print(f"\nTSPLIB, m = {', '.join(map(str, robots))}; depot node 1, every robot used, no budget")
-    print(f"gap to best known: {LKH3_SOURCE}")
+    print(f"excess % over the best known: {LKH3_SOURCE}")
     labels = [f"{f}/{m}" for f, m, _ in cases]
     width = max(10, *(len(s) + 2 for s in labels))
     head = (
@@ -209,13 +213,15 @@ def tsplib_table(
     print("-" * len(head))
     for name in names:
         mine = [r for r in rows if r["solver"] == name]
-        gaps = [pct(r["cost"], ref.get((f, m))) for r, (f, m, _) in zip(mine, cases, strict=True)]
+        over = [
+            excess_pct(r["cost"], ref.get((f, m))) for r, (f, m, _) in zip(mine, cases, strict=True)
+        ]
         cells = "".join(
-            f"{('no sol' if r['cost'] is None else fmt(g, '.2f')):>{width}}"
-            for r, g in zip(mine, gaps, strict=True)
+            f"{('no sol' if r['cost'] is None else fmt(e, '.2f')):>{width}}"
+            for r, e in zip(mine, over, strict=True)
         )
         print(
-            f"{name:<16}{cells}{fmt(mean(gaps), '.2f'):>9}"
+            f"{name:<16}{cells}{fmt(mean(over), '.2f'):>9}"
             f"{statistics.median(r['time_s'] for r in mine):>9.3f}"
         )
     return rows

@@ -11,7 +11,7 @@ and return, each within its budget; minimise the total travel cost (the paper's 
 
 from __future__ import annotations
 
-from .errors import InputError, InstanceError, SolverError, ValidationError
+from .errors import InputError, InstanceError, InternalError, SolverError, ValidationError
 from .instance import Instance
 from .io.tsplib import read as load_instance
 from .metrics import Metrics, evaluate
@@ -23,6 +23,7 @@ __all__ = [
     "InputError",
     "Instance",
     "InstanceError",
+    "InternalError",
     "Metrics",
     "Result",
     "Solution",

@@ -46,8 +46,6 @@ import math
 import time
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import minimum_spanning_tree
 
 from .instance import Instance
 from .models import TwoIndex
@@ -71,6 +69,26 @@ def relaxed_instance(instance: Instance) -> Instance:
     if np.unique(inst.budgets).size != 1:
         inst = inst.with_fleet(budget=float(inst.budgets.max()))
     return inst
+
+
+def fleet_budget_proof(instance: Instance, cost_bound: float) -> str:
+    """A reason ``instance`` is infeasible when its fleet's budgets cannot cover a lower bound.
+
+    Every plan's routes together are at least ``cost_bound`` long in cost, plus the service
+    time of every site; the robots together may travel at most the sum of their budget limits
+    (idle robots travel nothing, which only helps the inequality). So when the sum of the
+    budgets is below ``cost_bound + service``, no plan exists. ``""`` when that does not prove it.
+    """
+    total = float(instance.budget_limits.sum())
+    if not np.isfinite(total) or not np.isfinite(cost_bound):
+        return ""
+    need = float(cost_bound) + float(instance.service_times[instance.sites].sum())
+    if total >= need:
+        return ""
+    return (
+        f"budget: the robots' budgets add up to {float(instance.budgets.sum()):.6g}, less than "
+        f"the {need:.6g} that any plan needs in all (a lower bound on the total route length)"
+    )
 
 
 def lower_bound(
@@ -264,6 +282,8 @@ class _HeldKarp:
         i, j = self.edges.T
         self.edge_cost = self.cost[self.sites[i], self.sites[j]]
         indptr = np.searchsorted(i, np.arange(self.n + 1))
+        from scipy.sparse import csr_matrix  # here: slow to import, and only bounds need it
+
         self.graph = csr_matrix((self.edge_cost.copy(), j, indptr), shape=(self.n, self.n))
 
     def _add_edges(self, edges: np.ndarray) -> None:
@@ -276,6 +296,8 @@ class _HeldKarp:
         w = self.edge_cost + pi[i] + pi[j]
         shift = 1.0 - w.min() if w.min() <= 0 else 0.0  # csgraph reads zero weights as no edge
         self.graph.data = w + shift
+        from scipy.sparse.csgraph import minimum_spanning_tree
+
         tree = minimum_spanning_tree(self.graph).tocoo()
         a, b = tree.row.astype(np.int64), tree.col.astype(np.int64)
         return a, b, self.cost[self.sites[a], self.sites[b]] + pi[a] + pi[b]

@@ -87,10 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--bound-time",
         type=float,
-        default=5.0,
+        default=solvers.registry.DEFAULT_BOUND_S,
         metavar="SECONDS",
-        help="time for a lower bound (so the gap is known) when the solver gives "
-        "none; 0 skips it (default 5)",
+        help="time for a lower bound (so the gap to it is known) when the solver gives "
+        f"none; 0 skips it (default {solvers.registry.DEFAULT_BOUND_S:g}, as mrta_opt.solve)",
     )
     s.add_argument("--output", help="write the result as JSON")
     s.add_argument("--sol", help="write the routes in CVRPLIB .sol format")
@@ -151,6 +151,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if result.solution is None:
         print(f"mrta-opt: {args.solver} found no solution: {result.message}", file=sys.stderr)
         return EXIT_NO_SOLUTION
+    found = None  # the conflicts, when checked, for the route plot
     if args.safety_radius is not None:
         from .conflicts import find_conflicts
 
@@ -171,7 +172,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         from . import plotting
 
         if args.plot:
-            plotting.plot_routes(instance, result, args.plot)
+            plotting.plot_routes(instance, result, args.plot, conflicts=found)
         if args.plot_trace:
             plotting.plot_trace(result, args.plot_trace)
     return 0

@@ -20,3 +20,9 @@ class SolverError(InputError):
 
 class ValidationError(AssertionError):
     """A solution failed the independent validator (a solver bug)."""
+
+
+class InternalError(AssertionError):
+    """A proof contradicted by a validated solution: a lower bound above a solution's cost, or
+    "infeasible" with a solution in hand. Always a bug in a model, cut or bound, never reported
+    as a result."""

@@ -19,6 +19,18 @@ from .errors import InstanceError
 
 Budget = float | Sequence[float] | np.ndarray | None
 
+#: The one budget tolerance: a route of length ``L`` fits budget ``B`` when
+#: ``L <= B + BUDGET_RTOL * max(1, B)`` (:func:`budget_limit`). Every solver, model, bound and
+#: the validator compare against :attr:`Instance.budget_limits`, never against ``B`` itself.
+BUDGET_RTOL = 1e-9
+
+
+def budget_limit(budget):
+    """The largest route length that fits ``budget`` (array or number; ``inf`` stays ``inf``)."""
+    b = np.asarray(budget, dtype=float)
+    out = b + BUDGET_RTOL * np.maximum(1.0, np.abs(np.where(np.isfinite(b), b, 1.0)))
+    return float(out) if out.ndim == 0 else out
+
 
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
@@ -180,14 +192,50 @@ class Instance:
             return None
         return self.coords[[i, j]]
 
-    def unreachable_sites(self) -> np.ndarray:
-        """Sites whose out-and-back trip from the depot exceeds every robot's budget.
+    @cached_property
+    def budget_limits(self) -> np.ndarray:
+        """Per robot, the largest route length within its budget (budget plus the tolerance)."""
+        return _readonly(np.asarray(budget_limit(self.budgets), dtype=float).reshape(-1))
 
-        Any such site makes the instance provably infeasible.
+    def fits(self, length, k: int):
+        """Whether a route of ``length`` (as budgets measure it) is within robot ``k``'s budget.
+
+        A number gives a ``bool``; an array of lengths gives a boolean array.
         """
-        d = self.depot
-        trip = self.length[d, self.sites] + self.length[self.sites, d]
-        return self.sites[trip > self.budgets.max() * (1 + 1e-9) + 1e-9]
+        out = np.asarray(length) <= self.budget_limits[k]
+        return bool(out) if out.ndim == 0 else out
+
+    @cached_property
+    def shortest_lengths(self) -> np.ndarray:
+        """All-pairs shortest path lengths over :attr:`length` (``n x n``; zero costs kept).
+
+        A route may pass through other sites (which it then serves), so a proof about the
+        length needed to reach a node uses these, never the direct arcs: costs read from files
+        need not satisfy the triangle inequality (rounded EUC_2D, FLOOR_2D, EXPLICIT).
+        """
+        return _readonly(shortest_path_lengths(self.length))
+
+    def depot_trip_lengths(self) -> np.ndarray:
+        """Per site, the shortest closed walk depot -> site -> depot over :attr:`length`.
+
+        Uses direct arcs where that already fits every budget, and a shortest-path search
+        (from and to the depot, O(n^2) time, no n^2 temporaries) otherwise.
+        """
+        d, s = self.depot, self.sites
+        trip = self.length[d, s] + self.length[s, d]
+        if not (trip > self.budget_limits.max()).any():
+            return trip  # shortest walks are no longer than direct arcs: all fit already
+        out = _dijkstra_dense(self.length, d) + _dijkstra_dense(self.length.T, d)
+        return out[s]
+
+    def unreachable_sites(self) -> np.ndarray:
+        """Sites that no robot can serve within its budget, even through other sites.
+
+        Any such site makes the instance provably infeasible. The trip is the shortest closed
+        walk through the site (:meth:`depot_trip_lengths`), so it holds for non-metric costs.
+        """
+        trip = self.depot_trip_lengths()
+        return self.sites[trip > self.budget_limits.max()]
 
     # -- variants -------------------------------------------------------------------------------
     def with_fleet(
@@ -225,6 +273,40 @@ class Instance:
         return self.route_cost(route) + float(
             self.service_times[np.asarray(route, dtype=int)].sum()
         )
+
+
+def shortest_path_lengths(weights: np.ndarray) -> np.ndarray:
+    """All-pairs shortest paths of a dense, complete, non-negative weight matrix.
+
+    scipy's csgraph reads a zero in a dense array as a missing edge, so the graph is built
+    with ``inf`` as the only non-edge marker: zero-cost arcs (sites at the depot, rounded
+    distances) stay arcs.
+    """
+    from scipy.sparse.csgraph import csgraph_from_dense, shortest_path
+
+    w = np.array(weights, dtype=float)
+    np.fill_diagonal(w, np.inf)  # no self-loops; the diagonal of the answer is 0
+    graph = csgraph_from_dense(w, null_value=np.inf)
+    n = w.shape[0]
+    method = "FW" if n <= 120 else "D"
+    return shortest_path(graph, method=method, directed=True)
+
+
+def _dijkstra_dense(weights: np.ndarray, source: int) -> np.ndarray:
+    """Single-source shortest paths on a dense complete graph, O(n^2), one row at a time."""
+    n = weights.shape[0]
+    dist = np.array(weights[source], dtype=float)
+    dist[source] = 0.0
+    done = np.zeros(n, dtype=bool)
+    done[source] = True
+    for _ in range(n - 1):
+        cand = np.where(done, np.inf, dist)
+        v = int(np.argmin(cand))
+        if done[v] or not np.isfinite(cand[v]):
+            break
+        done[v] = True
+        np.minimum(dist, dist[v] + weights[v], out=dist)
+    return dist
 
 
 def _budget_array(budget: Budget, m: int) -> np.ndarray:

@@ -5,12 +5,13 @@ Every figure is recomputed from the instance, never taken from the solver.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .instance import Instance
-from .solution import COST_RTOL, Solution
+from .solution import Solution
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,6 @@ def evaluate(instance: Instance, solution: Solution) -> Metrics:
     routes = solution.index_routes(instance)
     costs = np.array([instance.route_cost(r) for r in routes])
     lengths = np.array([instance.route_length(r) for r in routes])
-    budgets = instance.budgets
     return Metrics(
         total_cost=float(costs.sum()),
         route_costs=tuple(costs.tolist()),
@@ -48,12 +48,39 @@ def evaluate(instance: Instance, solution: Solution) -> Metrics:
         load_max=float(costs.max()),
         load_min=float(costs.min()),
         robots_used=int(sum(1 for r in routes if r)),
-        budget_feasible=bool((lengths <= budgets * (1 + COST_RTOL) + 1e-9).all()),
+        budget_feasible=bool((lengths <= instance.budget_limits).all()),
         crossings=count_crossings(instance, routes) if instance.has_geometry else None,
     )
 
 
 # -- crossings ----------------------------------------------------------------------------------
+def gap(cost: float, bound: float) -> float:
+    """The MIP solvers' relative gap ``(cost - bound) / cost`` between a solution's cost and a
+    lower bound on the optimum (``0.0`` for a zero cost, never negative): the optimum is at
+    most this share of ``cost`` below it. :attr:`mrta_opt.Result.gap` is this against the run's
+    own bound; :func:`excess` is the distance to a known value."""
+    if cost <= 0:
+        return 0.0
+    return max(0.0, (cost - bound) / cost)
+
+
+def excess(cost: float, reference: float) -> float:
+    """How far ``cost`` lies above a reference value, ``(cost - reference) / reference``.
+
+    The reference is a known value of the same instance: a proven optimum
+    (``instances/optima.csv``) or a best-known cost (e.g. LKH-3's). ``0.0`` means equal; a
+    negative excess means ``cost`` beat the reference (only possible against a best-known
+    value). Not to be confused with :attr:`mrta_opt.Result.gap`, ``(cost - bound) / cost``
+    against the run's own lower bound, which is the MIP solvers' meaning of "gap": a guarantee,
+    where the excess is a measurement. On paper-s0, ``cluster-2opt``'s cost 995.18 has a gap of
+    33% to its 664.27 bound (a share of the cost) and an excess of 38% over the 721.75 optimum
+    (a share of the optimum).
+    """
+    if reference == 0:
+        return 0.0 if cost == 0 else math.inf
+    return (cost - reference) / abs(reference)
+
+
 def route_segments(instance: Instance, routes: list[list[int]]):
     """Segments of every robot's closed route.
 
@@ -66,6 +93,14 @@ def route_segments(instance: Instance, routes: list[list[int]]):
         if not route:
             continue
         tour = [instance.depot, *route, instance.depot]
+        if instance.paths is None:  # straight legs between nodes: one segment per leg, at once
+            pts = instance.coords[tour]
+            ps.append(pts[:-1])
+            qs.append(pts[1:])
+            robot.append(np.full(len(tour) - 1, k))
+            pn.append(np.ones(len(tour) - 1, dtype=bool))
+            qn.append(np.ones(len(tour) - 1, dtype=bool))
+            continue
         for a, b in zip(tour[:-1], tour[1:], strict=True):
             pts = instance.leg(a, b)
             s = len(pts) - 1

@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass, field
 
 from .metrics import Metrics
+from .metrics import gap as relative_gap
 from .solution import Solution
 
 
@@ -36,7 +37,7 @@ class Result:
     status
         See :class:`Status`.
     runtime_s
-        Wall-clock seconds of the solve, validation excluded.
+        Wall-clock seconds of the solve, validation excluded; what the time limit bounds.
     lower_bound
         A proven lower bound on the optimal total cost, when known.
     solver, seed
@@ -47,6 +48,10 @@ class Result:
         The search history for plots: named series, e.g. ``{"best_cost": [...]}``.
     message
         Why there is no solution, or what limited it (e.g. a budget that blocked a move).
+    load_s
+        Wall-clock seconds spent loading the solver's code before the solve's clock started
+        (imports, compiled kernels; :meth:`mrta_opt.solvers.BaseSolver.prepare`): large in
+        a fresh process, about zero once loaded. Not part of ``runtime_s``.
     """
 
     solution: Solution | None
@@ -58,6 +63,7 @@ class Result:
     metrics: Metrics | None = None
     trace: dict[str, list] = field(default_factory=dict)
     message: str = ""
+    load_s: float = 0.0
 
     @property
     def total_cost(self) -> float | None:
@@ -69,13 +75,13 @@ class Result:
 
     @property
     def gap(self) -> float | None:
-        """Relative gap ``(value - bound) / value``, or ``None`` without both."""
+        """The MIP solver's relative gap, ``(value - lower_bound) / value``, against this
+        run's own :attr:`lower_bound`; ``None`` without both. It bounds how far the solution
+        can be from the optimum; the distance to a *known* optimum or best-known value is
+        :func:`mrta_opt.metrics.excess` instead."""
         if self.solution is None or self.lower_bound is None:
             return None
-        value = self.solution.total_cost
-        if value <= 0:
-            return 0.0
-        return max(0.0, (value - self.lower_bound) / value)
+        return relative_gap(self.solution.total_cost, self.lower_bound)
 
     @property
     def has_solution(self) -> bool:
@@ -83,7 +89,10 @@ class Result:
 
     def summary(self) -> str:
         """A short human summary, a few lines."""
-        lines = [f"solver {self.solver}  status {self.status.value}  time {self.runtime_s:.3f} s"]
+        lines = [
+            f"solver {self.solver}  status {self.status.value}  time {self.runtime_s:.3f} s"
+            f" (after {self.load_s:.3f} s loading code)"
+        ]
         if self.solution is not None and self.metrics is not None:
             mt = self.metrics
             bound = "-" if self.lower_bound is None else f"{self.lower_bound:.6g}"

@@ -15,7 +15,8 @@ import numpy as np
 from .errors import ValidationError
 from .instance import Instance
 
-#: Relative tolerance for comparing reported and recomputed costs, and for budgets.
+#: Relative tolerance for comparing reported and recomputed costs (budgets use the one budget
+#: tolerance of :attr:`Instance.budget_limits`).
 COST_RTOL = 1e-6
 
 
@@ -99,7 +100,7 @@ def problems(instance: Instance, solution: Solution) -> list[str]:
         out.append(f"total cost reported {solution.total_cost} but recomputes to {sum(costs)}")
     for k, r in enumerate(index_routes[:m]):
         length, budget = instance.route_length(r), instance.budgets[k]
-        if length > budget * (1 + COST_RTOL) + 1e-9:
+        if not instance.fits(length, k):
             out.append(f"route {k} has length {length:.6g} over its budget {budget:.6g}")
     return out
 

@@ -2,8 +2,8 @@
 
 Independent of the models: every order of every site subset is enumerated (numpy over the
 permutations), then every assignment of sites to robots. Budgets use ``instance.length`` (cost
-plus service times), the objective ``instance.cost``. A route fits budget ``B`` when its length
-is at most ``B + 1e-9 max(1, B)``.
+plus service times), the objective ``instance.cost``. A route fits robot ``k`` when its length
+is at most ``instance.budget_limits[k]``, the library's one budget rule (``Instance.fits``).
 """
 
 from __future__ import annotations
@@ -39,8 +39,7 @@ def best_orders(instance: Instance) -> dict[int, tuple[float, float, tuple[int, 
 def brute_force(instance: Instance) -> tuple[float, list[list[int]] | None]:
     """Optimal total cost and one optimal solution (matrix-index routes), or ``(inf, None)``."""
     m, n = instance.n_robots, instance.n_sites
-    budgets = instance.budgets
-    tol = 1e-9 * np.maximum(1.0, np.where(np.isfinite(budgets), budgets, 1.0))
+    limits = instance.budget_limits
     table = best_orders(instance)
     best, best_masks = math.inf, None
     for assign in itertools.product(range(m), repeat=n):
@@ -52,7 +51,7 @@ def brute_force(instance: Instance) -> tuple[float, list[list[int]] | None]:
         total = 0.0
         for k, mask in enumerate(masks):
             cost, length, _ = table[mask]
-            if length > budgets[k] + tol[k]:
+            if not length <= limits[k]:
                 total = math.inf
                 break
             total += cost

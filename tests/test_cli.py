@@ -9,6 +9,7 @@ import sys
 import pytest
 from helpers import INSTANCES
 
+import mrta_opt
 from mrta_opt.cli import main
 from mrta_opt.io.results import JSON_KEYS
 
@@ -218,3 +219,36 @@ def test_uncross_removes_crossings_and_cost(tmp_path, capsys):
     assert a["crossings"] > 0 and b["crossings"] == 0
     assert b["total_cost"] < a["total_cost"]
     assert max(b["route_costs"]) <= 500 + 1e-9
+
+
+def test_api_and_cli_give_the_same_bound_by_default(tmp_path, capsys):
+    out_json = tmp_path / "o.json"
+    assert run_cli(capsys, "solve", PAPER, "--output", str(out_json))[0] == 0
+    record = json.loads(out_json.read_text())
+    res = mrta_opt.solve(mrta_opt.load_instance(PAPER))  # the same defaults
+    assert res.lower_bound is not None and record["lower_bound"] is not None
+    assert res.lower_bound == pytest.approx(record["lower_bound"], rel=1e-3)
+    assert res.gap == pytest.approx(record["gap"], abs=1e-3)
+    assert mrta_opt.solve(mrta_opt.load_instance(PAPER), bound=None).lower_bound is None
+
+
+def test_loading_code_is_not_charged_to_a_time_limit(tmp_path):
+    # In a fresh process the numba kernels and scikit-learn take longer to load than the whole
+    # 0.1 s search: loaded before the clock starts, the answer is the warm one.
+    out_json = tmp_path / "o.json"
+    args = ["solve", PAPER, "--solver", "cluster-ls", "--time-limit", "0.1", "--bound-time", "0"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "mrta_opt.cli", *args, "--output", str(out_json)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "s loading code)" in proc.stdout
+    fresh = json.loads(out_json.read_text())
+    inst = mrta_opt.load_instance(PAPER)
+    mrta_opt.solve(inst, solver="cluster-ls", time_limit=0.1, bound=None)  # loaded
+    warm = mrta_opt.solve(inst, solver="cluster-ls", time_limit=0.1, bound=None)
+    assert warm.load_s < 0.05 < fresh["load_s"]
+    assert fresh["total_cost"] == pytest.approx(warm.total_cost, rel=1e-9)
+    assert fresh["total_cost"] == pytest.approx(721.754397, rel=1e-6)  # the proven optimum
+    assert fresh["runtime_s"] < 0.1 + 0.5

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from helpers import euclidean
 
+from mrta_opt import solve
 from mrta_opt.instance import Instance
-from mrta_opt.metrics import count_crossings, crossing_points, evaluate
+from mrta_opt.metrics import count_crossings, crossing_points, evaluate, excess, gap
 from mrta_opt.solution import Solution
 
 
@@ -103,3 +104,21 @@ def test_metrics_figures(square):
     assert mt.load_balance == pytest.approx(np.std(costs))  # population standard deviation
     assert mt.load_min == pytest.approx(costs.min())
     assert mt.robots_used == 2 and mt.budget_feasible
+
+
+def test_excess_is_over_a_reference_and_gap_is_against_a_bound():
+    # paper-s0: cluster-2opt's 995.18 against the 664.27 bound and the 721.75 optimum
+    assert excess(995.178, 721.754397) == pytest.approx(0.37883, abs=1e-5)
+    assert gap(995.178, 664.268) == pytest.approx(0.33251, abs=1e-5)
+    assert excess(721.75, 721.75) == 0.0 and gap(721.75, 721.75) == 0.0
+    assert excess(90.0, 100.0) == pytest.approx(-0.1)  # beats a best-known value
+    assert gap(90.0, 100.0) == 0.0  # a bound above the cost is clipped (finalize rejects it)
+    assert excess(0.0, 0.0) == 0.0 and excess(1.0, 0.0) == float("inf")
+    assert gap(0.0, 0.0) == 0.0
+
+
+def test_result_gap_is_metrics_gap(square):
+    res = solve(square, solver="cluster-2opt", bound=None)
+    assert res.lower_bound is None and res.gap is None
+    res.lower_bound = 0.5 * res.total_cost
+    assert res.gap == gap(res.total_cost, res.lower_bound) == pytest.approx(0.5)

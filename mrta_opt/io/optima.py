@@ -1,4 +1,5 @@
-"""The table of proven optima (``instances/optima.csv``) that gaps are computed against.
+"""The table of proven optima (``instances/optima.csv``) that the benchmarks measure excess
+against (:func:`mrta_opt.metrics.excess`, ``(cost - optimum) / optimum``).
 
 Columns: ``instance, n_robots, budget, value, bound, status, time_s, backend, formulation``, one
 row per instance, written by ``benchmarks/bench_exact.py --write-optima``.

@@ -26,6 +26,7 @@ JSON_KEYS = (
     "load_balance",
     "crossings",
     "runtime_s",
+    "load_s",
     "lower_bound",
     "gap",
 )
@@ -53,6 +54,7 @@ def to_record(instance: Instance, result: Result) -> dict[str, Any]:
         "load_balance": None if mt is None else mt.load_balance,
         "crossings": None if mt is None else mt.crossings,
         "runtime_s": result.runtime_s,
+        "load_s": result.load_s,
         "lower_bound": _num(result.lower_bound),
         "gap": _num(result.gap),
     }

@@ -6,9 +6,12 @@ a model.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, maximum_flow, minimum_spanning_tree
+
+if TYPE_CHECKING:  # scipy.sparse is imported where used: 0.2-0.4 s that `import mrta_opt` skips
+    from scipy.sparse import csr_matrix
 
 #: Largest site set whose single-robot tour is computed exactly (Held-Karp, ``2^k k`` states).
 HELD_KARP_MAX = 15
@@ -16,6 +19,9 @@ HELD_KARP_MAX = 15
 
 def components(n_nodes: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Component label of each node of the undirected graph with edges ``(i[e], j[e])``."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
     g = csr_matrix((np.ones(len(i)), (i, j)), shape=(n_nodes, n_nodes))
     return connected_components(g, directed=False)[1]
 
@@ -35,6 +41,9 @@ def depot_min_cuts(
     For each target node not yet inside a found set, one maximum flow from the depot; the sink
     side of the minimum cut is returned when the cut is lighter than ``threshold``.
     """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_flow
+
     scale = 1e6
     cap = np.rint(np.asarray(w) * scale).astype(np.int64)
     keep = cap > 0
@@ -129,6 +138,9 @@ def one_tree_bound(d: np.ndarray, iterations: int = 60) -> float:
 
 
 def _one_tree(d: np.ndarray, pi: np.ndarray) -> tuple[float, np.ndarray]:
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
     n = d.shape[0]
     w = d + pi[:, None] + pi[None, :]
     inner = w[1:, 1:].copy()

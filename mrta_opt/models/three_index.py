@@ -19,11 +19,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse.csgraph import shortest_path
 
 from ..instance import Instance
 from . import LinearModel, Row
-from .two_index import budget_tol
 
 
 class ThreeIndex:
@@ -43,13 +41,15 @@ class ThreeIndex:
         self.arc_i, self.arc_j = ii, jj
         self.idx = np.full((m, n, n), -1, dtype=int)
         bounded = np.isfinite(inst.budgets).any()
-        sp = shortest_path(length, method="FW", directed=True) if bounded else None
+        # shortest ways to and from an arc: costs need not satisfy the triangle inequality
+        sp = inst.shortest_lengths if bounded else None
+        limits = inst.budget_limits
         for k in range(m):
             v = model.add_vars(len(ii), 0, 1, True, c[ii, jj], f"x{k}_")
             self.idx[k, ii, jj] = v
             budget = float(inst.budgets[k])
             if sp is not None and np.isfinite(budget):
-                far = sp[d, ii] + length[ii, jj] + sp[jj, d] > budget + budget_tol(budget)
+                far = sp[d, ii] + length[ii, jj] + sp[jj, d] > limits[k]
                 for q in v[far]:
                     model.ub[q] = 0.0
         ns = len(s)
@@ -83,9 +83,7 @@ class ThreeIndex:
             budget = float(inst.budgets[k])
             if np.isfinite(budget):
                 v = self.idx[k][ii, jj]
-                model.add_row(
-                    v, length[ii, jj], -np.inf, budget + budget_tol(budget), name=f"budget_{k}"
-                )
+                model.add_row(v, length[ii, jj], -np.inf, float(limits[k]), name=f"budget_{k}")
         pos = {int(j): t for t, j in enumerate(s)}
         for a in s:
             for b in s:

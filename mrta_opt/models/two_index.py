@@ -20,6 +20,14 @@ infeasible-path cuts below valid. Rows: site degree 2, depot degree ``2m`` (``2.
   route if no prefix suffices.
 
 Here ``δ(S)`` counts each ``y[j]``, ``j`` in ``S``, twice.
+
+**What the proofs assume.** Nothing about the costs but that they are non-negative: a file's
+matrix need not satisfy the triangle inequality (TSPLIB's rounded EUC_2D and FLOOR_2D, EXPLICIT
+matrices), and zero costs are arcs like any other. A route that serves ``S`` in one stretch may
+pass through other sites between two of ``S``'s, so every proof about ``S`` measures it with
+shortest-path lengths over the whole graph (:attr:`Instance.shortest_lengths`): the tour of
+``S`` is taken in that metric, an edge is fixed to zero only if its shortest completion through
+the depot is too long, and a prefix is cut only if even its shortest way back is too long.
 """
 
 from __future__ import annotations
@@ -27,15 +35,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse.csgraph import shortest_path
 
 from ..instance import Instance
 from . import LinearModel, Row, cuts
-
-
-#: Budget comparisons: a route of length ``L`` fits budget ``B`` when ``L <= B + tol(B)``.
-def budget_tol(budget: float) -> float:
-    return 1e-9 * max(1.0, abs(budget))
 
 
 class TwoIndex:
@@ -55,7 +57,8 @@ class TwoIndex:
         self.m = m = inst.n_robots
         self.budget = float(inst.budgets[0])
         self.bounded = bool(np.isfinite(self.budget))
-        self.tol = budget_tol(self.budget) if self.bounded else 0.0
+        #: The largest route length within the budget (the one budget tolerance included).
+        self.limit = float(inst.budget_limits[0])
         n = inst.n_nodes
         c, length = inst.cost, inst.length
         model = LinearModel(name=f"two_index:{inst.name}")
@@ -74,12 +77,13 @@ class TwoIndex:
         self.yidx[s] = self.y
 
         if self.bounded:
-            self.sp = shortest_path(length, method="D" if n > 60 else "FW", directed=False)
-            # an edge no route within budget can use
+            self.sp = inst.shortest_lengths
+            # an edge no route within budget can use, even with shortest ways to and from it
             far = self.sp[d, self.ea] + length[self.ea, self.eb] + self.sp[self.eb, d]
-            for v in self.x[far > self.budget + self.tol]:
+            for v in self.x[far > self.limit]:
                 model.ub[v] = 0.0
-            for v in self.y[2 * length[d, s] > self.budget + self.tol]:
+            # y[j] is exactly the route depot -> j -> depot on direct arcs
+            for v in self.y[2 * length[d, s] > self.limit]:
                 model.ub[v] = 0.0
         self.model = model
 
@@ -96,7 +100,8 @@ class TwoIndex:
         )
         self._proved: dict[frozenset, bool] = {}
         #: Optional ``f(nodes, budget) -> float``: a lower bound on the shortest closed tour
-        #: (``length`` metric) through the matrix indices ``nodes`` (depot first), exact where
+        #: (shortest-path ``length`` metric, :attr:`sp`) through the matrix indices ``nodes``
+        #: (depot first), exact where
         #: it can be, used for sets too large for
         #: Held-Karp whose 1-tree bound does not exceed the budget. Set by the solver, which
         #: may stop early once the bound exceeds ``budget``; models never solve anything.
@@ -124,14 +129,19 @@ class TwoIndex:
         return Row(idx, coef, float(rhs), np.inf, name)
 
     def needs_two_robots(self, S: Sequence[int]) -> bool:
-        """Proven: the shortest single tour of depot + ``S`` (budget metric) exceeds the budget."""
+        """Proven: one robot cannot serve ``S`` in one stretch within the budget.
+
+        The route would be a closed walk through the depot and ``S`` whose legs between them may
+        pass through other sites, so its length is at least the shortest tour of depot + ``S``
+        in the shortest-path metric (budget lengths): that is what is bounded here.
+        """
         if not self.bounded:
             return False
         key = frozenset(int(v) for v in S)
         if key not in self._proved:
             nodes = np.array([self.depot, *sorted(key)])
-            d = self.instance.length[np.ix_(nodes, nodes)]
-            limit = self.budget + self.tol
+            d = self.sp[np.ix_(nodes, nodes)]
+            limit = self.limit
             if len(key) <= cuts.HELD_KARP_MAX:
                 value = cuts.held_karp(d)
             else:
@@ -195,7 +205,7 @@ class TwoIndex:
         S = route
         if self.needs_two_robots(S):
             return self.boundary(S, 4.0, name="budget")
-        length, d, limit = self.instance.length, self.depot, self.budget + self.tol
+        length, d, limit = self.instance.length, self.depot, self.limit
         best: list[int] | None = None
         for seq in (route, route[::-1]):
             acc, prev = 0.0, d
@@ -221,7 +231,7 @@ class TwoIndex:
         if self.bounded:
             inst = self.instance
             for r in routes:
-                if inst.route_length(r) > self.budget + self.tol:
+                if not inst.fits(inst.route_length(r), 0):
                     out.append(self._route_cut(r))
         return out
 

@@ -169,7 +169,8 @@ def undo(R, L, ro, po, P, dirty, Rs, Ls, Ps):
 @njit(cache=True)
 def _fits(new_len, k, budget, P, L):
     # within budget, or no longer than now (so a start over budget is never made worse)
-    return new_len <= budget[k] * (1.0 + 1e-9) + 1e-9 or new_len <= P[2, k, L[k] + 1]
+    # ``budget`` holds the budget limits (Instance.budget_limits): the tolerance is in them
+    return new_len <= budget[k] or new_len <= P[2, k, L[k] + 1]
 
 
 @njit(cache=True)

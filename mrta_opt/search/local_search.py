@@ -29,20 +29,26 @@ the cost matrix only at the new arcs. Memory beyond the cost matrix is ``O(m n)`
 sized for the worst case) plus ``O(n k)`` for the neighbour lists.
 
 The kernels are compiled with numba (:mod:`mrta_opt.search._kernels`); a cold first call
-compiles them once (some seconds) and caches them on disk (``__pycache__``).
+compiles them once (some seconds) and caches them on disk (``__pycache__``); in a new process,
+loading them from that cache still takes a fraction of a second. :func:`load_kernels` does
+either up front, so that it is not charged to a search's time limit.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .._jit import lazy_module
 from ..instance import Instance
-from . import _kernels as K
+
+K = lazy_module("mrta_opt.search._kernels")  # imports numba on first use, not at import time
 
 #: Default number of nearest neighbours per site.
 NEIGHBOURS = 16
+#: Moves between two reads of a descent's ``stop`` clock (a few milliseconds at 10,000 sites).
+MOVES_PER_CHECK = 500
 
 
 def neighbour_lists(instance: Instance, k: int = NEIGHBOURS) -> np.ndarray:
@@ -118,7 +124,7 @@ class LocalSearch:
         self.sites = np.array(instance.sites, dtype=np.int64)
         self.cost = _frozen(instance.cost)
         self.length = self.cost if instance.length is instance.cost else _frozen(instance.length)
-        self.budget = _frozen(instance.budgets)
+        self.budget = _frozen(instance.budget_limits)
         scale = float(np.mean(self.cost[instance.depot])) if n > 1 else 1.0
         self.eps = 1e-9 * max(1.0, scale)
         self.load(routes)
@@ -150,22 +156,31 @@ class LocalSearch:
         return float(K.total_cost(self.R, self.L, self.P))
 
     # -- search ---------------------------------------------------------------------------------
-    def descend(self, max_moves: int | None = None) -> int:
-        """Apply improving moves until none is left (a local optimum); returns how many."""
+    def descend(self, max_moves: int | None = None, stop: Callable[[], bool] | None = None) -> int:
+        """Apply improving moves until none is left (a local optimum), ``max_moves`` were
+        applied, or ``stop()`` is true (a clock, read every :data:`MOVES_PER_CHECK` moves);
+        returns how many moves were applied."""
         self.active[:] = False
         self.active[self.sites] = True
         self.queue[: len(self.sites)] = self.sites
         self.qs[:] = (0, len(self.sites))
         limit = (1 << 62) if max_moves is None else int(max_moves)
-        moves = K.descend(
-            self.R, self.L, self.ro, self.po, self.P, self.cost, self.length, self.budget,
-            self.nbr, self.instance.allow_idle, self.active, self.queue, self.qs, limit,
-            self.dirty, self.Rs, self.Ls, self.Ps, self.B, self.BP, self.segs, self.mv,
-            self.eps,
-        )  # fmt: skip
+        moves = 0
+        while moves < limit:
+            # the queue carries over between chunks: chunked, the descent is the same one
+            chunk = limit - moves if stop is None else min(limit - moves, MOVES_PER_CHECK)
+            done = K.descend(
+                self.R, self.L, self.ro, self.po, self.P, self.cost, self.length, self.budget,
+                self.nbr, self.instance.allow_idle, self.active, self.queue, self.qs, chunk,
+                self.dirty, self.Rs, self.Ls, self.Ps, self.B, self.BP, self.segs, self.mv,
+                self.eps,
+            )  # fmt: skip
+            moves += int(done)
+            if done < chunk or (stop is not None and stop()):
+                break
         K.drain(self.active, self.queue, self.qs)
         K.commit(self.dirty)
-        return int(moves)
+        return moves
 
     def perturb(
         self,
@@ -236,3 +251,31 @@ def local_search(
     ls = LocalSearch(instance, routes, neighbours=neighbours)
     ls.descend(max_moves)
     return ls.routes
+
+
+_kernels_loaded = False
+
+
+def load_kernels() -> None:
+    """Load the compiled kernels (compiling them if the disk cache is cold), once per process.
+
+    Runs a short search on a tiny instance, so every kernel a search calls is loaded for the
+    argument types it is called with (:func:`_frozen` makes those the same for every instance).
+    Solvers call it in :meth:`~mrta_opt.solvers.BaseSolver.prepare`, before their clock starts.
+    """
+    global _kernels_loaded
+    if _kernels_loaded:
+        return
+    ls = LocalSearch(tiny_instance(), [[1, 2, 3], [4, 5, 6]])
+    ls.descend()
+    ls.perturb(2, seed=0)
+    ls.best_routes()
+    _kernels_loaded = True
+
+
+def tiny_instance() -> Instance:
+    """Six sites on a circle around the depot, two robots with a budget: for loading kernels."""
+    angle = np.linspace(0.0, 2 * np.pi, 6, endpoint=False)
+    coords = np.vstack([[0.0, 0.0], 10 * np.column_stack([np.cos(angle), np.sin(angle)])])
+    cost = np.hypot(*(coords[:, None, :] - coords[None, :, :]).transpose(2, 0, 1))
+    return Instance(cost=cost, coords=coords, n_robots=2, budgets=100.0, name="tiny")

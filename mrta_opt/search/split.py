@@ -14,27 +14,16 @@ order. Every robot gets a non-empty piece unless ``allow_idle``, in which case s
 stay home. A piece grows only while its length fits the budget, so one split costs
 O(n · m · L) for pieces of at most L sites (O(n² · m) with no budget).
 
-The kernel is compiled with numba when it is installed (plain Python otherwise).
+The kernel is compiled with numba when it is installed (plain Python otherwise), on the first
+call or by :func:`load_kernel`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .._jit import njit  # numba's, applied on the first call (numba is slow to import)
 from ..instance import Instance
-
-try:  # numba is a dependency; the fallback keeps the module importable in odd environments
-    from numba import njit
-except ImportError:  # pragma: no cover
-
-    def njit(*args, **kwargs):
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
-
-
-#: Relative slack when comparing a route length with its budget (far inside the validator's).
-BUDGET_RTOL = 1e-9
 
 
 @njit(cache=True)
@@ -45,28 +34,42 @@ def _split_kernel(tour, cost, length, depot, budgets, allow_idle):  # pragma: no
     value = np.full((m + 1, n + 1), inf)
     pred = np.full((m + 1, n + 1), -1, dtype=np.int64)
     value[0, 0] = 0.0
+    # the costs the loops read, gathered once in tour order: the inner loop then reads arrays
+    # in sequence instead of an n x n matrix at random (30x faster at 10,000 sites, same sums)
+    arc_c = np.zeros(n)  # arc_c[t]: cost of the arc tour[t - 1] -> tour[t]
+    arc_l = np.zeros(n)
+    out_c = np.empty(n)  # depot -> tour[t]
+    out_l = np.empty(n)
+    in_c = np.empty(n)  # tour[t] -> depot
+    in_l = np.empty(n)
+    for t in range(n):
+        v = tour[t]
+        if t > 0:
+            arc_c[t] = cost[tour[t - 1], v]
+            arc_l[t] = length[tour[t - 1], v]
+        out_c[t] = cost[depot, v]
+        out_l[t] = length[depot, v]
+        in_c[t] = cost[v, depot]
+        in_l[t] = length[v, depot]
     for k in range(1, m + 1):
-        cap = budgets[k - 1] * (1.0 + 1e-9) + 1e-12
+        cap = budgets[k - 1]  # a budget limit: the tolerance is in it
         # at least k sites before the cut, and room for the remaining robots after it
         i_hi = n - 1 if allow_idle else n - (m - k) - 1
         for i in range(k - 1, i_hi + 1):
             base = value[k - 1, i]
             if base == inf:
                 continue
-            first = tour[i]
             c_path = 0.0
             l_path = 0.0
             j_hi = n if allow_idle else n - (m - k)
             for j in range(i + 1, j_hi + 1):
-                last = tour[j - 1]
                 if j > i + 1:
-                    prev = tour[j - 2]
-                    c_path += cost[prev, last]
-                    l_path += length[prev, last]
-                route_len = length[depot, first] + l_path + length[last, depot]
+                    c_path += arc_c[j - 1]
+                    l_path += arc_l[j - 1]
+                route_len = out_l[i] + l_path + in_l[j - 1]
                 if route_len > cap:
                     break
-                total = base + cost[depot, first] + c_path + cost[last, depot]
+                total = base + out_c[i] + c_path + in_c[j - 1]
                 if total < value[k, j]:
                     value[k, j] = total
                     pred[k, j] = i
@@ -85,7 +88,8 @@ def split(
     tour
         The sites' matrix indices in giant-tour order (each site once, depot excluded).
     budgets
-        Budget per robot, default ``instance.budgets``.
+        Budget limit per robot (largest length that fits), default
+        ``instance.budget_limits``.
 
     Returns
     -------
@@ -93,7 +97,7 @@ def split(
     for idle robots when allowed). ``(inf, [])`` when no split fits the budgets.
     """
     tour = np.ascontiguousarray(tour, dtype=np.int64)
-    b = np.ascontiguousarray(instance.budgets if budgets is None else budgets, dtype=float)
+    b = np.ascontiguousarray(instance.budget_limits if budgets is None else budgets, dtype=float)
     m, n = len(b), len(tour)
     if n == 0:
         return (0.0, [[] for _ in range(m)]) if instance.allow_idle or m == 0 else (np.inf, [])
@@ -128,3 +132,11 @@ def giant_tour(routes: list[list[int]]) -> np.ndarray:
     """Concatenate routes (matrix indices) into a giant tour, the inverse of :func:`split`."""
     parts = [np.asarray(r, dtype=np.int64) for r in routes if len(r)]
     return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+def load_kernel() -> None:
+    """Load (or compile) the split kernel now, for the argument types :func:`split` passes."""
+    from .local_search import tiny_instance
+
+    instance = tiny_instance()
+    split(instance, np.array(instance.sites, dtype=np.int64))

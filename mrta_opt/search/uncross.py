@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -29,7 +29,11 @@ from ..solution import Solution
 
 
 def uncross(
-    instance: Instance, routes: Sequence[Sequence[int]], *, max_exchanges: int | None = None
+    instance: Instance,
+    routes: Sequence[Sequence[int]],
+    *,
+    max_exchanges: int | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> tuple[list[list[int]], int]:
     """Remove the crossings between robots' routes by exchanges that keep every budget.
 
@@ -60,6 +64,9 @@ def uncross(
         One list of site matrix indices per robot (a valid solution).
     max_exchanges
         Stop after this many exchanges (``None``: ``10 n + 100``, a safety net only).
+    stop
+        Called before each round and each exchange; when it returns true (a clock), the
+        routes exchanged so far are returned with the crossings they have left.
 
     Returns
     -------
@@ -80,8 +87,8 @@ def uncross(
         n_crossings = len(pairs)
         applied = False
         for a, b in pairs:
-            if done >= limit:
-                return out, count_crossings(instance, out)
+            if done >= limit or (stop is not None and stop()):
+                return out, count_crossings(instance, out) if applied else n_crossings
             (r, i), (s, j) = legs[a], legs[b]
             if r in touched or s in touched:
                 continue
@@ -155,7 +162,7 @@ def _fits(instance: Instance, k: int, route: list[int], old: list[int]) -> bool:
     if not route and not instance.allow_idle:
         return False
     length = instance.route_length(route)
-    return length <= instance.budgets[k] * (1 + 1e-9) + 1e-9 or length <= instance.route_length(old)
+    return instance.fits(length, k) or length <= instance.route_length(old)
 
 
 def _best_exchange(

@@ -18,7 +18,7 @@ from .registry import (
 )
 
 # Built-in solvers register themselves on import.
-from . import cluster_2opt, cluster_ls, ga, greedy, milp, ortools_routing, pyvrp_solver  # noqa: E402, F401  isort: skip
+from . import cluster_2opt, cluster_ls, ga, greedy, milp, ortools_routing, pyvrp_solver, subset_dp  # noqa: E402, F401  isort: skip
 
 __all__ = [
     "ENTRY_POINT_GROUP",

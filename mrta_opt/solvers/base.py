@@ -3,7 +3,8 @@
 A solver is any object with ``name`` and ``solve(instance, *, seed, time_limit, progress) ->
 Result``. Options are constructor keywords (scikit-learn style): constructors only store them.
 Whatever a solver returns passes :func:`finalize` (the independent validator and the metrics)
-before anyone sees it.
+before anyone sees it. :class:`BaseSolver` loads heavy code in :meth:`BaseSolver.prepare` before
+its clock starts.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import InternalError, SolverError
 from ..instance import Instance
 from ..metrics import evaluate
 from ..result import Result, Status
@@ -44,12 +45,18 @@ class Solver(Protocol):
 
 @dataclasses.dataclass
 class Context:
-    """Per-solve state handed to :meth:`BaseSolver._solve`: seed, clock and progress hook."""
+    """Per-solve state handed to :meth:`BaseSolver._solve`: seed, clock and progress hook.
+
+    ``history`` keeps every reported change of ``best_cost`` or ``bound`` with its time, for
+    whoever listens or not; :meth:`BaseSolver.solve` puts it in ``Result.trace["progress"]``
+    (what trace plots draw, the same for every solver).
+    """
 
     seed: int = 0
     time_limit: float | None = None
     progress: Progress | None = None
     start: float = dataclasses.field(default_factory=time.perf_counter)
+    history: list[dict[str, float]] = dataclasses.field(default_factory=list)
 
     @property
     def rng(self) -> np.random.Generator:
@@ -65,8 +72,13 @@ class Context:
         return self.time_left() <= 0
 
     def report(self, **info: Any) -> None:
+        event = {"time": self.elapsed(), **info}
+        kept = {k: float(event[k]) for k in ("best_cost", "bound") if event.get(k) is not None}
+        last = self.history[-1] if self.history else {}
+        if kept and any(last.get(k) != v for k, v in kept.items()):
+            self.history.append({**last, **kept, "time": event["time"]})
         if self.progress is not None:
-            self.progress({"time": self.elapsed(), **info})
+            self.progress(event)
 
 
 class BaseSolver:
@@ -92,17 +104,31 @@ class BaseSolver:
         time_limit: float | None = None,
         progress: Progress | None = None,
     ) -> Result:
-        ctx = Context(
-            seed=check_seed(seed), time_limit=check_time_limit(time_limit), progress=progress
-        )
+        seed, time_limit = check_seed(seed), check_time_limit(time_limit)
+        loading = time.perf_counter()
+        self.prepare()  # before the clock starts: loading code is not searching
+        load_s = time.perf_counter() - loading
+        ctx = Context(seed=seed, time_limit=time_limit, progress=progress)
         proof = infeasibility_proof(instance)
         if proof:
             result = Result(None, Status.INFEASIBLE, message=proof)
         else:
             result = self._solve(instance, ctx)
         result.runtime_s = ctx.elapsed()
+        if ctx.history:
+            result.trace.setdefault("progress", ctx.history)
+        result.load_s = load_s
         result.solver, result.seed = self.name, seed
         return finalize(instance, result)
+
+    def prepare(self) -> None:
+        """Load what a solve needs (heavy imports, compiled kernels) before the clock starts.
+
+        :meth:`solve` calls it first and reports the seconds it took as ``Result.load_s``, not
+        as ``runtime_s`` and not against the time limit: in a fresh process a 0.1 s search
+        must not lose its time to loading code. It runs at every solve, so it must cost
+        nothing once done (each loader remembers it has run). The base class loads nothing.
+        """
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         raise NotImplementedError
@@ -118,7 +144,8 @@ def infeasibility_proof(instance: Instance) -> str:
         ids = [instance.node_ids[i] for i in far[:5]]
         return (
             f"budget: {far.size} site(s) (e.g. {', '.join(map(str, ids))}) are farther than any "
-            f"robot's budget {instance.budgets.max():.6g} allows for a trip from the depot and back"
+            f"robot's budget {instance.budgets.max():.6g} allows for a trip from the depot and "
+            "back, even through other sites"
         )
     if not instance.allow_idle and instance.n_robots > instance.n_sites:
         return (
@@ -130,11 +157,7 @@ def infeasibility_proof(instance: Instance) -> str:
 
 def routes_over_budget(instance: Instance, routes: list[list[int]]) -> list[int]:
     """Robots whose route (matrix indices) is longer than their budget."""
-    return [
-        k
-        for k, r in enumerate(routes)
-        if instance.route_length(r) > instance.budgets[k] * (1 + 1e-9)
-    ]
+    return [k for k, r in enumerate(routes) if not instance.fits(instance.route_length(r), k)]
 
 
 def finalize(instance: Instance, result: Result) -> Result:
@@ -149,9 +172,9 @@ def finalize(instance: Instance, result: Result) -> Result:
             result.lower_bound is not None
             and result.lower_bound > result.solution.total_cost * (1 + 1e-6) + 1e-6
         ):
-            raise AssertionError(
-                f"{result.solver}: lower bound {result.lower_bound} exceeds the solution's cost "
-                f"{result.solution.total_cost}"
+            raise InternalError(
+                f"{result.solver}: lower bound {result.lower_bound} exceeds the cost "
+                f"{result.solution.total_cost} of its validated solution on {instance.name}"
             )
     elif result.status in (Status.OPTIMAL, Status.FEASIBLE):
         raise AssertionError(f"{result.solver}: status {result.status} without a solution")

@@ -9,6 +9,11 @@
    2-opt) until every route fits. If no move helps, the result has no solution and says why;
    never an over-budget answer.
 
+Under a time limit the clock is read before every 2-opt move: when it runs out, the 2-opt in
+progress stops and the remaining clusters keep their nearest-neighbour routes (status
+``TIME_LIMIT``; the routes so far are returned, or none if a budget repair was cut short).
+Without one the 2-opt runs to its local optimum, as the paper's.
+
 Without coordinates (an EXPLICIT matrix), K-means runs on a classical multidimensional scaling
 embedding of the cost matrix.
 """
@@ -19,12 +24,10 @@ import contextlib
 import io
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.cluster import KMeans
-from sklearn.exceptions import ConvergenceWarning
-from threadpoolctl import threadpool_limits
 
 from ..errors import SolverError
 from ..instance import Instance
@@ -60,27 +63,54 @@ class ClusterTwoOpt(BaseSolver):
         if not (isinstance(self.n_init, int) and self.n_init >= 1):
             raise SolverError(f"n_init: must be an integer >= 1, got {self.n_init!r}")
 
+    def prepare(self) -> None:
+        load_kmeans()
+
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         labels, inertia = self.cluster(instance, ctx.seed)
         trace: dict[str, list] = {"kmeans_inertia": inertia}
         clusters = [instance.sites[labels == c] for c in range(labels.max() + 1)]
+        stopped = []  # the clock stopped a 2-opt or the repair (true once stop() said so)
+
+        def clock() -> bool:
+            if ctx.expired():
+                stopped.append(True)
+                return True
+            return False
+
+        stop = clock if ctx.time_limit is not None else None
         tours = [
-            route_through_depot(instance, c, trace=trace, key=f"two_opt_cost_{k}")
+            route_through_depot(instance, c, trace=trace, key=f"two_opt_cost_{k}", stop=stop)
             for k, c in enumerate(clusters)
         ]
         routes = [[int(v) for v in t[1:-1]] for t in tours]
         routes += [[] for _ in range(instance.n_robots - len(routes))]  # idle robots, if allowed
         routes = assign_to_budgets(instance, routes)
-        routes, message = repair_budgets(instance, routes)
+        routes, message = repair_budgets(instance, routes, stop=stop)
+        timed_out = bool(stopped)
+        if timed_out:
+            note = (
+                f"time limit: 2-opt stopped at {ctx.time_limit:.3g} s, routes not all at a "
+                "2-opt local optimum"
+            )
+            message = "; ".join(m for m in (note, message) if m)
+        status = Status.TIME_LIMIT if timed_out else Status.FEASIBLE
         if routes is None:
-            return Result(None, Status.NO_SOLUTION, trace=trace, message=message)
+            return Result(
+                None, status if timed_out else Status.NO_SOLUTION, trace=trace, message=message
+            )
         solution = Solution.from_indices(instance, routes)
         ctx.report(best_cost=solution.total_cost)
-        return Result(solution, Status.FEASIBLE, trace=trace, message=message)
+        return Result(solution, status, trace=trace, message=message)
 
     def cluster(self, instance: Instance, seed: int) -> tuple[np.ndarray, list[float]]:
         """K-means labels of the sites (``labels[i]`` for ``instance.sites[i]``) and the
         within-cluster sum of squares per iteration (scikit-learn's own figures)."""
+        # scikit-learn takes about 1 s to import: only solves that cluster pay for it
+        from sklearn.cluster import KMeans
+        from sklearn.exceptions import ConvergenceWarning
+        from threadpoolctl import threadpool_limits
+
         points = site_points(instance)
         k = min(instance.n_robots, len(points))
         km = KMeans(
@@ -100,11 +130,34 @@ class ClusterTwoOpt(BaseSolver):
             labels = km.fit_predict(points)
         inertia = [float(v) for _, v in _ITERATION.findall(out.getvalue())] or [float(km.inertia_)]
         # relabel clusters in order of first appearance, so output does not depend on sklearn ids
-        _, first = np.unique(labels, return_index=True)
-        order = np.argsort(first)
-        relabel = np.empty_like(order)
-        relabel[order] = np.arange(len(order))
-        return relabel[labels], inertia
+        ids, first = np.unique(labels, return_index=True)
+        relabel = np.empty(int(labels.max()) + 1, dtype=np.int64)
+        relabel[ids[np.argsort(first)]] = np.arange(len(ids))
+        return _fill_empty_clusters(relabel[labels], k), inertia
+
+
+def _fill_empty_clusters(labels: np.ndarray, k: int) -> np.ndarray:
+    """``k`` non-empty clusters: K-means leaves clusters empty when sites coincide (fewer
+    distinct points than robots); each empty one takes the last site of the largest cluster."""
+    labels = labels.copy()
+    for c in range(int(labels.max()) + 1 if labels.size else 0, k):
+        sizes = np.bincount(labels, minlength=c)
+        labels[np.flatnonzero(labels == int(np.argmax(sizes)))[-1]] = c
+    return labels
+
+
+_kmeans_loaded = False
+
+
+def load_kmeans() -> None:
+    """Import scikit-learn and run one tiny K-means (thread pools, first-call set-up), once per
+    process: the loading :meth:`ClusterTwoOpt.prepare` does before the clock starts."""
+    global _kmeans_loaded
+    if not _kmeans_loaded:
+        from ..search.local_search import tiny_instance
+
+        ClusterTwoOpt().cluster(tiny_instance(), 0)
+        _kmeans_loaded = True
 
 
 def site_points(instance: Instance) -> np.ndarray:
@@ -122,14 +175,42 @@ def site_points(instance: Instance) -> np.ndarray:
 
 
 def route_through_depot(
-    instance: Instance, nodes: np.ndarray, *, trace: dict | None = None, key: str = "two_opt_cost"
+    instance: Instance,
+    nodes: np.ndarray,
+    *,
+    trace: dict | None = None,
+    key: str = "two_opt_cost",
+    stop: Callable[[], bool] | None = None,
 ) -> np.ndarray:
-    """Closed tour from and to the depot through ``nodes``: nearest neighbour, then 2-opt."""
+    """Closed tour from and to the depot through ``nodes``: nearest neighbour, then 2-opt
+    (until ``stop()`` is true, if given: a clock)."""
     tour = nearest_neighbour_tour(instance.depot, nodes, instance.cost)
     if trace is None:
-        return two_opt(tour, instance.cost)
+        return two_opt(tour, instance.cost, stop=stop)
     series = trace.setdefault(key, [float(instance.cost[tour[:-1], tour[1:]].sum())])
-    return two_opt(tour, instance.cost, on_improve=series.append)
+    return two_opt(tour, instance.cost, on_improve=series.append, stop=stop)
+
+
+def descended_start(
+    instance: Instance, seed: int, stop: Callable[[], bool] | None = None
+) -> list[list[int]] | None:
+    """A quick, good start for a time-limited search (the peers' warm start): the paper's
+    K-means clusters, each routed by nearest neighbour, budgets repaired, then the shared local
+    search to a local optimum (until ``stop()``, a clock). ``None`` if the repair fails."""
+    from ..search.local_search import LocalSearch
+
+    labels, _ = ClusterTwoOpt().cluster(instance, seed)
+    routes = []
+    for c in range(labels.max() + 1):
+        tour = nearest_neighbour_tour(instance.depot, instance.sites[labels == c], instance.cost)
+        routes.append([int(v) for v in tour[1:-1]])
+    routes += [[] for _ in range(instance.n_robots - len(routes))]
+    routes, _ = repair_budgets(instance, assign_to_budgets(instance, routes), stop=stop)
+    if routes is None:
+        return None
+    ls = LocalSearch(instance, routes)
+    ls.descend(stop=stop)
+    return ls.routes
 
 
 def assign_to_budgets(instance: Instance, routes: list[list[int]]) -> list[list[int]]:
@@ -145,23 +226,27 @@ def assign_to_budgets(instance: Instance, routes: list[list[int]]) -> list[list[
 
 
 def repair_budgets(
-    instance: Instance, routes: list[list[int]]
+    instance: Instance, routes: list[list[int]], *, stop: Callable[[], bool] | None = None
 ) -> tuple[list[list[int]] | None, str]:
     """Move sites out of over-budget routes until every route fits.
 
     Each step takes the over-budget route's site whose move to another route (cheapest insertion
     that keeps the receiving route within budget) adds the least total cost, then re-optimises
-    both routes by 2-opt. Returns ``(routes, message)``, routes ``None`` when stuck.
+    both routes by 2-opt. Returns ``(routes, message)``, routes ``None`` when stuck, or when
+    ``stop()`` (a clock) turns true before every route fits.
     """
     length, budgets = instance.length, instance.budgets
     moved = 0
     for _ in range(instance.n_sites * instance.n_robots + 1):
-        over = [
-            k for k, r in enumerate(routes) if instance.route_length(r) > budgets[k] * (1 + 1e-9)
-        ]
+        over = [k for k, r in enumerate(routes) if not instance.fits(instance.route_length(r), k)]
         if not over:
             msg = f"budget repair moved {moved} site(s) between clusters" if moved else ""
             return routes, msg
+        if stop is not None and stop():
+            return None, (
+                f"budget: time limit reached during budget repair ({moved} site(s) moved, "
+                f"{len(over)} route(s) still over budget)"
+            )
         k = max(over, key=lambda q: instance.route_length(routes[q]) - budgets[q])
         best = None
         for pos, site in enumerate(routes[k]):
@@ -174,7 +259,7 @@ def repair_budgets(
                     continue
                 tour = np.array([instance.depot, *target, instance.depot])
                 add = length[tour[:-1], site] + length[site, tour[1:]] - length[tour[:-1], tour[1:]]
-                fits = instance.route_length(target) + add <= budgets[q] * (1 + 1e-9)
+                fits = instance.fits(instance.route_length(target) + add, q)
                 if not fits.any():
                     continue
                 at = int(np.argmin(np.where(fits, add, np.inf)))
@@ -191,6 +276,6 @@ def repair_budgets(
         routes[q].insert(at, site)
         for r in (k, q):  # 2-opt from the current order never lengthens a route
             tour = np.array([instance.depot, *routes[r], instance.depot])
-            routes[r] = [int(v) for v in two_opt(tour, instance.cost)[1:-1]]
+            routes[r] = [int(v) for v in two_opt(tour, instance.cost, stop=stop)[1:-1]]
         moved += 1
     return None, "budget: repair did not converge"

@@ -25,7 +25,10 @@ the nearest-task greedy serves as the start (the message says so).
 Stopping: under a time limit, the clock (and ``iterations`` if set; status ``TIME_LIMIT`` when
 the clock stopped it), keeping 3% of the limit for the final repair; without one,
 ``iterations`` rounds (default 1000) or ``stall`` rounds without a new best, whichever comes
-first (about 30-50 ms on the paper's 49-site instances).
+first (about 30-50 ms on the paper's 49-site instances). Under a time limit the clock is also
+read inside the start's 2-opt and budget repair, inside every descent (each few hundred moves)
+and between the crossing exchanges, so a large instance (a first descent of a second at 10,000
+sites) cannot overrun it.
 Seeded: the same seed gives the same solution when the run stops by ``iterations`` or ``stall``;
 runs stopped by the clock may differ between runs (how many rounds fit depends on the machine).
 Trace: ``best_cost``, the best total after the descent and after every round (the last entry is
@@ -34,6 +37,7 @@ the returned solution's), and ``start_cost``, the paper's solution's.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,11 +46,17 @@ from ..errors import SolverError
 from ..instance import Instance
 from ..result import Result, Status
 from ..search import nearest_neighbour_tour
-from ..search.local_search import LocalSearch
+from ..search.local_search import LocalSearch, load_kernels
 from ..search.uncross import uncross as uncross_routes
 from ..solution import Solution
 from .base import BaseSolver, Context
-from .cluster_2opt import ClusterTwoOpt, assign_to_budgets, repair_budgets, route_through_depot
+from .cluster_2opt import (
+    ClusterTwoOpt,
+    assign_to_budgets,
+    load_kmeans,
+    repair_budgets,
+    route_through_depot,
+)
 from .greedy import greedy_routes
 from .registry import register
 
@@ -123,18 +133,30 @@ class ClusterLS(BaseSolver):
             raise SolverError(f"uncross: must be true or false, got {self.uncross!r}")
 
     # -- the solve ------------------------------------------------------------------------------
+    def prepare(self) -> None:
+        load_kmeans()
+        load_kernels()
+
     def _solve(self, instance: Instance, ctx: Context) -> Result:
-        routes, message = self.start(instance, ctx.seed)
+        timed = ctx.time_limit is not None
+        # leave time for the final repair (uncross + descent), a few percent of the limit
+        reserve = _RESERVE * ctx.time_limit if (timed and self.uncross) else 0.0
+        expired = ctx.expired if timed else None
+
+        def search_over() -> bool:
+            return ctx.time_left() <= reserve
+
+        routes, message = self.start(instance, ctx.seed, stop=expired)
         if routes is None:
-            return Result(None, Status.NO_SOLUTION, message=message)
+            status = Status.TIME_LIMIT if timed and ctx.expired() else Status.NO_SOLUTION
+            return Result(None, status, message=message)
         notes = [message] if message else []
         ls = LocalSearch(instance, routes, neighbours=self.neighbours)
         start_cost = ls.total_cost
-        ls.descend()
+        ls.descend(stop=search_over if timed else None)
         trace: dict[str, list] = {"start_cost": [start_cost], "best_cost": [ls.total_cost]}
         ctx.report(best_cost=ls.total_cost)
 
-        timed = ctx.time_limit is not None
         total = self.iterations if (self.iterations is not None or timed) else 1000
         stall = self.stall if not timed else None
         arc = start_cost / max(1, instance.n_sites + instance.n_robots)
@@ -142,10 +164,8 @@ class ClusterLS(BaseSolver):
         done, since_best, since_restart, chunk = 0, 0, 0, 0
         best = ls.total_cost
         hit_clock = False
-        # leave time for the final repair (uncross + descent), a few percent of the limit
-        reserve = _RESERVE * ctx.time_limit if (timed and self.uncross) else 0.0
         while (total is None or done < total) and (stall is None or since_best < stall):
-            if ctx.time_left() <= reserve:
+            if search_over():
                 hit_clock = True
                 break
             n = _CHUNK if total is None else min(_CHUNK, total - done)
@@ -179,8 +199,11 @@ class ClusterLS(BaseSolver):
         routes = ls.best_routes()
 
         if self.uncross and instance.coords is not None:
-            routes, left = self._uncross(instance, routes, ls)
-            if left:
+            routes, left = self._uncross(instance, routes, ls, stop=expired)
+            if left and timed and ctx.expired():
+                hit_clock = True
+                notes.append(f"uncross: stopped by the time limit with {left} crossing(s) left")
+            elif left:
                 notes.append(
                     f"uncross: {left} crossing(s) left: every tail exchange that would remove "
                     "them breaks a robot's budget or leaves a robot idle, or raises the cost "
@@ -194,14 +217,19 @@ class ClusterLS(BaseSolver):
         notes.append(f"{done} ruin-and-recreate rounds")
         return Result(solution, status, trace=trace, message="; ".join(notes))
 
-    def start(self, instance: Instance, seed: int) -> tuple[list[list[int]] | None, str]:
+    def start(
+        self, instance: Instance, seed: int, *, stop: Callable[[], bool] | None = None
+    ) -> tuple[list[list[int]] | None, str]:
         """The paper's solution: K-means clusters routed by nearest neighbour + 2-opt, with its
         budget repair. If the repair is stuck, the clustering with the next seeds (up to
         ``_RETRIES``), then the nearest-task greedy. Returns ``(routes, message)``; routes
-        ``None`` if all of them fail."""
+        ``None`` if all of them fail, or if ``stop()`` (a clock) turns true before one works
+        (the 2-opt then stops early too)."""
         first = ""
         for attempt in range(_RETRIES + 1):
-            routes, message = self._paper_start(instance, seed + attempt)
+            if attempt and stop is not None and stop():
+                return None, f"time limit: reached while building a start ({first})"
+            routes, message = self._paper_start(instance, seed + attempt, stop=stop)
             if routes is not None:
                 if attempt:
                     message = "; ".join(
@@ -215,12 +243,16 @@ class ClusterLS(BaseSolver):
                     )
                 return routes, message
             first = first or message
-        routes = greedy_routes(instance)
+        if stop is not None and stop():
+            return None, f"time limit: reached while building a start ({first})"
+        routes = greedy_routes(instance, stop=stop)
         if sum(map(len, routes)) == instance.n_sites and (instance.allow_idle or all(routes)):
             return routes, f"start: the paper's clustering failed ({first}); greedy start"
         return None, first
 
-    def _paper_start(self, instance: Instance, seed: int) -> tuple[list[list[int]] | None, str]:
+    def _paper_start(
+        self, instance: Instance, seed: int, stop: Callable[[], bool] | None = None
+    ) -> tuple[list[list[int]] | None, str]:
         labels, _ = ClusterTwoOpt().cluster(instance, seed)
         routes = []
         for c in range(labels.max() + 1):
@@ -228,26 +260,31 @@ class ClusterLS(BaseSolver):
             if len(nodes) > self.big_cluster:
                 tour = nearest_neighbour_tour(instance.depot, nodes, instance.cost)
             else:
-                tour = route_through_depot(instance, nodes)
+                tour = route_through_depot(instance, nodes, stop=stop)
             routes.append([int(v) for v in tour[1:-1]])
         routes += [[] for _ in range(instance.n_robots - len(routes))]
         routes = assign_to_budgets(instance, routes)
-        return repair_budgets(instance, routes)
+        return repair_budgets(instance, routes, stop=stop)
 
     def _uncross(
-        self, instance: Instance, routes: list[list[int]], ls: LocalSearch
+        self,
+        instance: Instance,
+        routes: list[list[int]],
+        ls: LocalSearch,
+        stop: Callable[[], bool] | None = None,
     ) -> tuple[list[list[int]], int]:
-        """Uncross, then let the local search improve what the exchanges changed, a few times."""
-        out, left = uncross_routes(instance, routes)
+        """Uncross, then let the local search improve what the exchanges changed, a few times
+        (until ``stop()``, a clock, is true)."""
+        out, left = uncross_routes(instance, routes, stop=stop)
         for _ in range(2):
-            if out == routes:  # nothing exchanged: still the local optimum
+            if out == routes or (stop is not None and stop()):  # nothing exchanged, or no time
                 break
             ls.load(out)
-            ls.descend()
+            ls.descend(stop=stop)
             if ls.total_cost >= instance_cost(instance, out) * (1 - 1e-12):
                 break
             routes = ls.routes
-            out, left = uncross_routes(instance, routes)
+            out, left = uncross_routes(instance, routes, stop=stop)
         return out, left
 
 

@@ -20,10 +20,12 @@ Generation
     stops falling.
 Stop
     After ``generations`` generations, after ``stall_generations`` without a better best, or
-    when the time limit runs out (checked between offspring; status ``TIME_LIMIT`` then, else
-    ``FEASIBLE``). The trace ``best_cost`` has the
-    best cost after every generation (index 0: the initial population), ``time_s`` the seconds
-    since the start of the solve at that point.
+    when the time limit runs out (status ``TIME_LIMIT`` then, else ``FEASIBLE``). The clock is
+    read between offspring, between the memetic step's descents and splits, and inside the
+    descents; a split (O(n^2 m) without budgets, seconds at 10,000 sites) starts only if the
+    time left exceeds the longest split so far. The first chromosome is always evaluated.
+    The trace ``best_cost`` has the best cost after every generation (index 0: the initial
+    population), ``time_s`` the seconds since the start of the solve at that point.
 
 Randomness comes only from the seed: the same seed and options give the same solution unless
 the clock stopped the search.
@@ -32,6 +34,7 @@ the clock stopped the search.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -40,8 +43,9 @@ import numpy as np
 from ..errors import SolverError
 from ..instance import Instance
 from ..result import Result, Status
-from ..search.local_search import LocalSearch
+from ..search.local_search import LocalSearch, load_kernels
 from ..search.split import giant_tour, split
+from ..search.split import load_kernel as load_split_kernel
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .registry import register
@@ -93,10 +97,14 @@ class GeneticAlgorithm(BaseSolver):
         _int_at_least("generations", self.generations, 0, allow_none=True)
         _int_at_least("stall_generations", self.stall_generations, 1, allow_none=True)
 
+    def prepare(self) -> None:
+        load_kernels()
+        load_split_kernel()
+
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         rng = ctx.rng
-        search = _Search(instance, rng, self.local_search_rate)
-        pop = search.initial_population(self.population_size, ctx)
+        search = _Search(instance, rng, self.local_search_rate, ctx)
+        pop = search.initial_population(self.population_size)
         if not pop:
             return Result(
                 None,
@@ -115,7 +123,7 @@ class GeneticAlgorithm(BaseSolver):
             if stall >= max_stall:
                 stop = "stall"
                 break
-            if ctx.expired():
+            if search.out_of_time():
                 stop = "time limit"
                 break
             best_before = pop[0].cost
@@ -123,7 +131,7 @@ class GeneticAlgorithm(BaseSolver):
             costs = {_key(c.cost) for c in nxt}
             attempts = 0
             while len(nxt) < len(pop) and attempts < 4 * len(pop):
-                if ctx.expired():
+                if search.out_of_time():
                     break
                 attempts += 1
                 a = self._tournament(pop, rng)
@@ -149,7 +157,7 @@ class GeneticAlgorithm(BaseSolver):
             trace["time_s"].append(ctx.elapsed())
             ctx.report(best_cost=pop[0].cost, generation=gen)
             stall = 0 if pop[0].cost < best_before * (1 - 1e-12) else stall + 1
-            if ctx.expired():
+            if search.out_of_time():
                 stop = "time limit"
                 break
         best = pop[0]
@@ -168,7 +176,10 @@ class GeneticAlgorithm(BaseSolver):
 
 
 def _key(cost: float) -> float:
-    return float(np.round(cost, 9 - int(np.floor(np.log10(max(abs(cost), 1e-300))))))
+    """``cost`` to ten significant digits (equal keys: the same cost up to rounding)."""
+    if cost == 0 or not math.isfinite(cost):
+        return float(cost)  # 10**309 decimals would turn 0 into nan, never equal to itself
+    return float(np.round(cost, 9 - int(np.floor(np.log10(abs(cost))))))
 
 
 @dataclass
@@ -181,21 +192,39 @@ class _Individual:
 class _Search:
     """Evaluation (split + memetic step) and initial population for one solve."""
 
-    def __init__(self, instance: Instance, rng: np.random.Generator, ls_rate: float) -> None:
+    def __init__(
+        self, instance: Instance, rng: np.random.Generator, ls_rate: float, ctx: Context
+    ) -> None:
         self.instance = instance
         self.rng = rng
         self.ls_rate = ls_rate
+        self.ctx = ctx
         self.tried = 0
-        self.improve = _improver(instance)
+        self.split_s = 0.0  # the longest split so far: O(n^2 m) without budgets, seconds at 10^4
+        self.improve = _improver(instance, ctx.expired if ctx.time_limit is not None else None)
+
+    def out_of_time(self) -> bool:
+        """True when the time left cannot fit another split (the clock, if there is one)."""
+        return self.ctx.time_left() <= self.split_s
+
+    def _split(self, tour: np.ndarray) -> tuple[float, list[list[int]]]:
+        t = time.perf_counter()
+        out = split(self.instance, tour)
+        self.split_s = max(self.split_s, time.perf_counter() - t)
+        return out
 
     def evaluate(self, tour: np.ndarray) -> _Individual | None:
-        cost, routes = split(self.instance, tour)
+        cost, routes = self._split(tour)
         if not math.isfinite(cost):
             return None
         if self.ls_rate > 0 and self.rng.random() < self.ls_rate:
             for _ in range(50):  # improve, re-split; the cost never rises, so this ends
+                if self.out_of_time():
+                    break
                 routes = self.improve(routes)
-                new_cost, new_routes = split(self.instance, giant_tour(routes))
+                if self.out_of_time():  # the routes are valid as they are; no time to re-split
+                    break
+                new_cost, new_routes = self._split(giant_tour(routes))
                 if not new_cost < cost * (1 - 1e-12):
                     cost = min(cost, new_cost)
                     break
@@ -203,7 +232,7 @@ class _Search:
             cost = sum(self.instance.route_cost(r) for r in routes)
         return _Individual(giant_tour(routes), float(cost), routes)
 
-    def initial_population(self, size: int, ctx: Context) -> list[_Individual]:
+    def initial_population(self, size: int) -> list[_Individual]:
         inst = self.instance
         pop: list[_Individual] = []
         costs: set[float] = set()
@@ -212,11 +241,14 @@ class _Search:
             builders.insert(0, self._sweep)
         limit = 10 * size
         while len(pop) < size and self.tried < limit:
-            if pop and ctx.expired():
+            if pop and self.out_of_time():
                 break
             build = builders[self.tried % len(builders)]
             self.tried += 1
-            ind = self.evaluate(build())
+            tour = build()
+            if pop and self.out_of_time():
+                break
+            ind = self.evaluate(tour)
             if ind is None or _key(ind.cost) in costs:
                 continue
             costs.add(_key(ind.cost))
@@ -258,18 +290,21 @@ class _Search:
         seed site per robot first): finds feasible starts where budgets bind hard. Sites that fit
         nowhere go last, which makes the split fail and the chromosome be discarded."""
         inst, rng = self.instance, self.rng
-        length, budgets, depot = inst.length, inst.budgets, inst.depot
+        length, limits, depot = inst.length, inst.budget_limits, inst.depot
         order = rng.permutation(inst.sites)
         m = min(inst.n_robots, len(order))
         routes = [[int(v)] for v in order[:m]] + [[] for _ in range(inst.n_robots - m)]
         used = np.array([inst.route_length(r) for r in routes])
         left = []
-        for v in order[m:]:
+        for pos, v in enumerate(order[m:], start=m):
+            if self.ctx.expired():  # O(n m L) in Python: the rest go last, in random order
+                left.extend(int(w) for w in order[pos:])
+                break
             best = None
             for k, r in enumerate(routes):
                 tour = np.array([depot, *r, depot])
                 add = length[tour[:-1], v] + length[v, tour[1:]] - length[tour[:-1], tour[1:]]
-                add = np.where(used[k] + add <= budgets[k] * (1 - 1e-9), add, np.inf)
+                add = np.where(used[k] + add <= limits[k], add, np.inf)
                 at = int(np.argmin(add))
                 if np.isfinite(add[at]) and (best is None or add[at] < best[0]):
                     best = (float(add[at]), k, at)
@@ -282,11 +317,12 @@ class _Search:
         return np.array([*giant_tour(routes).tolist(), *left], dtype=np.int64)
 
 
-def _improver(instance: Instance):
+def _improver(instance: Instance, stop=None):
     """The memetic step: routes in, improved budget-feasible routes out (never costlier).
 
     One :class:`~mrta_opt.search.local_search.LocalSearch` state (arrays, neighbour lists) is
-    built on the first call and reloaded with each offspring.
+    built on the first call and reloaded with each offspring. Each descent ends early when
+    ``stop()`` (the clock) is true.
     """
     state: LocalSearch | None = None
 
@@ -296,7 +332,7 @@ def _improver(instance: Instance):
             state = LocalSearch(instance, routes)
         else:
             state.load(routes)
-        state.descend()
+        state.descend(stop=stop)
         return state.routes
 
     return improve

@@ -7,6 +7,7 @@ site goes home. Deterministic: ties go to the lower matrix index, and the seed i
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,8 +30,14 @@ class Greedy(BaseSolver):
     )
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
-        routes = greedy_routes(instance)
+        routes = greedy_routes(instance, stop=ctx.expired if ctx.time_limit is not None else None)
         left = instance.n_sites - sum(map(len, routes))
+        if left and ctx.time_limit is not None and ctx.expired():
+            return Result(
+                None,
+                Status.TIME_LIMIT,
+                message=f"time limit: greedy stopped with {left} site(s) not yet assigned",
+            )
         if left:
             return Result(
                 None,
@@ -49,9 +56,11 @@ class Greedy(BaseSolver):
         return Result(solution, Status.FEASIBLE)
 
 
-def greedy_routes(instance: Instance) -> list[list[int]]:
-    """Routes (matrix indices) built by the turn-taking nearest-site rule."""
+def greedy_routes(instance: Instance, stop: Callable[[], bool] | None = None) -> list[list[int]]:
+    """Routes (matrix indices) built by the turn-taking nearest-site rule (until ``stop()``,
+    a clock read once per round of turns, is true: then some sites are left unassigned)."""
     cost, length, depot = instance.cost, instance.length, instance.depot
+    home = np.array(length[:, depot])  # a column of the matrix: read it once, not every turn
     m = instance.n_robots
     free = np.ones(instance.n_nodes, dtype=bool)
     free[depot] = False
@@ -60,10 +69,12 @@ def greedy_routes(instance: Instance) -> list[list[int]]:
     active = np.ones(m, dtype=bool)
     routes: list[list[int]] = [[] for _ in range(m)]
     while free.any() and active.any():
+        if stop is not None and stop():
+            break
         for k in np.flatnonzero(active):
             if not free.any():
                 break
-            reach = used[k] + length[at[k]] + length[:, depot] <= instance.budgets[k] * (1 + 1e-9)
+            reach = used[k] + length[at[k]] + home <= instance.budget_limits[k]
             ok = free & reach
             if not ok.any():
                 active[k] = False

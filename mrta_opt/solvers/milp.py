@@ -16,10 +16,28 @@ Backends:
 ``highs``
     HiGHS through MathOpt, which ignores callbacks: the same re-solve loop as CBC.
 
-Before the MIP, a root loop solves the LP relaxation with GLOP and adds subtour and budget cuts
-violated by its fractional optimum (all backends). A heuristic solution (``warm_start``,
-default ``"auto"``: ``cluster-ls`` when registered, else ``cluster-2opt``) is given to the
-backend as a hint and serves as incumbent until the MIP finds better.
+The steps of a solve, each within the time limit:
+
+1. Instances of at most ``dp_sites`` (default 15) sites go to the exact subset DP
+   (:mod:`.subset_dp`): a verdict, optimal or infeasible, in well under a second.
+2. A Held-Karp bound (:func:`mrta_opt.bounds.held_karp_bound`, a few hundredths of a second):
+   if the robots' budgets together cannot cover it, the answer is infeasible at once.
+3. A heuristic solution (``warm_start``, default ``"auto"``: ``cluster-ls`` when registered,
+   else ``cluster-2opt``) is given to the backend as a hint and serves as incumbent until the
+   MIP finds better. Up to 100 sites it stops by its own stall rule; above, under a time limit,
+   it gets half of the limit (nine tenths when the MIP cannot be built in time), so the answer
+   is never far behind the heuristic's alone under the same limit.
+4. A root loop solves the LP relaxation with GLOP and adds subtour and budget cuts violated by
+   its fractional optimum (all backends), until three quarters of the limit. Only an LP solved
+   to optimality is a bound: a simplex stopped by the clock bounds nothing.
+5. The MIP, if building it fits the time left (the backends' model building is not
+   interruptible; its time is estimated from GLOP's).
+
+**Proofs are checked against what is in hand.** Every cut is checked against the best
+validated solution so far, and every bound against its cost: a cut that excludes a validated
+solution, a bound above it, or "infeasible" from a backend while one exists raise
+:class:`~mrta_opt.errors.InternalError`, never a reported optimum. A reference that is wrong is
+worse than none.
 
 Budget cuts ``x(δ(S)) >= 4`` need a proof that one robot cannot tour ``S`` within the budget:
 Held-Karp up to 15 sites, else a 1-tree bound and, when that falls short, an exact
@@ -51,24 +69,35 @@ Formulations: ``two_index`` (symmetric costs, robots alike in budget; the strong
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import math
+import os
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SolverError
+from ..bounds import fleet_budget_proof, held_karp_bound
+from ..errors import InternalError, SolverError
 from ..instance import Instance
 from ..models import LinearModel, Row, ThreeIndex, TwoIndex
 from ..result import Result, Status
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .registry import register
+from .subset_dp import DP_MAX_SITES, load_kernels, solve_subsets
 
 BACKENDS = ("scip", "cbc", "highs")
 #: Seconds at most for one exact single-robot TSP that proves a large set needs two robots.
 _TSP_ORACLE_LIMIT = 30.0
 FORMULATIONS = ("auto", "two_index", "three_index")
+#: Up to this many sites the warm start stops by its own stall rule (fast, and the MIP usually
+#: proves such instances); above, under a time limit, it gets :data:`_WARM_SHARE` of the limit.
+_SMALL_SITES = 100
+_WARM_SHARE = 0.5
+#: Root cut rounds stop once this share of the time limit has passed.
+_ROOT_SHARE = 0.75
 #: ``"auto"``: the strongest heuristic registered (``cluster-ls`` if present, else
 #: ``cluster-2opt``); any other registered heuristic by name; ``None`` for no warm start.
 WARM_START_PREFERENCE = ("cluster-ls", "cluster-2opt")
@@ -81,6 +110,55 @@ def _warm_start_name(name: str | None) -> str | None:
 
     names = available()
     return next((h for h in WARM_START_PREFERENCE if h in names), None)
+
+
+#: What OR-Tools' SCIP event handler prints on every solve with a callback: SCIP rejects the
+#: event mask it asks for (variable and row events) and the solve goes on unharmed.
+_SCIP_NOISE = ("SCIPcatchEvent does not support variable or row", "gscip_event_handler.cc")
+
+
+@contextlib.contextmanager
+def _backend_output(verbose: bool):
+    """Route a backend's native output while it solves: its log (``verbose``) to stderr, never
+    into the summary on stdout, and OR-Tools' two harmless SCIP event-handler lines dropped.
+
+    Works on the file descriptors (the backends are C++): fd 2 goes through a pipe whose reader
+    thread copies every other line to the real stderr as it comes.
+    """
+    try:
+        out_fd, err_fd = 1, 2
+        os.fstat(err_fd)
+    except OSError:  # no stderr to filter (e.g. a daemon): leave everything as it is
+        yield
+        return
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    real_err, real_out = os.dup(err_fd), os.dup(out_fd)
+    read_end, write_end = os.pipe()
+
+    def copy() -> None:
+        with os.fdopen(read_end, "rb") as pipe:
+            for line in pipe:
+                if not any(n.encode() in line for n in _SCIP_NOISE):
+                    os.write(real_err, line)
+
+    reader = threading.Thread(target=copy, daemon=True)
+    reader.start()
+    os.dup2(write_end, err_fd)
+    os.close(write_end)
+    if verbose:
+        os.dup2(err_fd, out_fd)  # the log goes with stderr, through the same filter
+    try:
+        yield
+    finally:
+        os.dup2(real_out, out_fd)
+        os.dup2(real_err, err_fd)  # closes the pipe's last write end: the reader sees EOF
+        reader.join(timeout=5)
+        os.close(real_out)
+        os.close(real_err)
 
 
 @dataclass
@@ -113,7 +191,7 @@ class _Cbc:
         self.solver = pywraplp.Solver.CreateSolver("GLOP" if lp else "CBC")
         if self.solver is None:
             raise SolverError("backend: OR-Tools was built without CBC")
-        s, self.lp, self.rel_gap = self.solver, lp, rel_gap
+        s, self.lp, self.rel_gap, self.verbose = self.solver, lp, rel_gap, verbose
         if verbose:
             s.EnableOutput()
         if not lp and threads > 1:
@@ -135,8 +213,13 @@ class _Cbc:
         self._cutoff = None
         self.add_rows(model.rows)
 
+    @property
+    def has_cutoff(self) -> bool:
+        return self._cutoff is not None
+
     def set_cutoff(self, value: float) -> None:
         """Add (or move) the row ``objective <= value``: CBC has no cutoff parameter here."""
+        value = min(value, self._inf)
         if self._cutoff is None:
             self._cutoff = self.solver.RowConstraint(-self._inf, value, "cutoff")
             for v, c in self._obj:
@@ -154,6 +237,8 @@ class _Cbc:
                 ct.SetCoefficient(self.vars[i], ct.GetCoefficient(self.vars[i]) + c)
 
     def solve(self, time_limit: float, hint: np.ndarray | None = None) -> _Outcome:
+        """One solve. For an LP, only a solve proved optimal carries a bound (its value): the
+        primal value of a simplex stopped by its time limit bounds nothing."""
         pl, s = self.pywraplp, self.solver
         s.SetTimeLimit(max(1, int(min(time_limit, 1e6) * 1000)))
         params = pl.MPSolverParameters()
@@ -161,7 +246,8 @@ class _Cbc:
             params.SetDoubleParam(params.RELATIVE_MIP_GAP, self.rel_gap)
             if hint is not None:
                 s.SetHint(self.vars, [float(v) for v in hint])
-        status = s.Solve(params)
+        with _backend_output(self.verbose):
+            status = s.Solve(params)
         if status == pl.Solver.INFEASIBLE:
             return _Outcome("infeasible")
         if status not in (pl.Solver.OPTIMAL, pl.Solver.FEASIBLE):
@@ -169,8 +255,11 @@ class _Cbc:
             return _Outcome("limit" if status == pl.Solver.NOT_SOLVED else "error", bound=bound)
         x = np.array([v.solution_value() for v in self.vars])
         value = s.Objective().Value()
-        bound = value if self.lp else s.Objective().BestBound()
         kind = "optimal" if status == pl.Solver.OPTIMAL else "limit"
+        if self.lp:
+            bound = value if kind == "optimal" else -math.inf
+        else:
+            bound = s.Objective().BestBound()
         return _Outcome(kind, x, value, bound)
 
 
@@ -201,6 +290,10 @@ class _MathOpt:
         self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
         self._cutoff = None
         self.add_rows(model.rows)
+
+    @property
+    def has_cutoff(self) -> bool:
+        return self._cutoff is not None
 
     def set_cutoff(self, value: float) -> None:
         """Add (or move) the row ``objective <= value`` (the re-solve loop's incumbent)."""
@@ -288,9 +381,15 @@ class _MathOpt:
                 ),
                 cb=callback,
             )
-        result = mo.solve(
-            self.model, self.solver_type, params=params, model_params=model_params, **kwargs
-        )
+        try:
+            with _backend_output(self.verbose):
+                result = mo.solve(
+                    self.model, self.solver_type, params=params, model_params=model_params, **kwargs
+                )
+        except InternalError:  # raised by our own callback: a proof contradicted
+            raise
+        except Exception as exc:  # the backend's own failure, e.g. HiGHS "kError [INTERNAL]"
+            raise SolverError(f"backend: {self.solver_type.name.lower()} failed: {exc}") from None
         reason = result.termination.reason
         bound = result.termination.objective_bounds.dual_bound
         if reason in (mo.TerminationReason.INFEASIBLE,):
@@ -345,6 +444,11 @@ class MilpSolver(BaseSolver):
         With SCIP, also separate subtour and budget cuts at fractional branch-and-bound nodes.
     max_vars
         Largest model (number of variables) to build; bigger raises :class:`SolverError`.
+    dp_sites
+        Instances of at most this many sites are solved by the exact subset DP
+        (:mod:`~mrta_opt.solvers.subset_dp`) instead of a MILP: a verdict, optimal or
+        infeasible, in well under a second however tight the budgets (at most 18; 0 always
+        builds the MILP).
     verbose
         Print the backend's log.
     """
@@ -360,6 +464,7 @@ class MilpSolver(BaseSolver):
     root_cuts: int = 50
     node_cuts: bool = False
     max_vars: int = 200_000
+    dp_sites: int = 15
     verbose: bool = False
 
     def __post_init__(self) -> None:
@@ -393,6 +498,28 @@ class MilpSolver(BaseSolver):
             raise SolverError(f"root_cuts: must be an integer >= 0, got {self.root_cuts!r}")
         if not _is_int(self.max_vars) or self.max_vars < 1:
             raise SolverError(f"max_vars: must be an integer >= 1, got {self.max_vars!r}")
+        if not _is_int(self.dp_sites) or not 0 <= self.dp_sites <= DP_MAX_SITES:
+            raise SolverError(
+                f"dp_sites: must be an integer in 0..{DP_MAX_SITES}, got {self.dp_sites!r}"
+            )
+
+    def prepare(self) -> None:
+        """OR-Tools' backends, the subset DP's kernels and the warm start's own loading."""
+        from ortools.linear_solver import pywraplp  # noqa: F401
+        from ortools.math_opt.python import mathopt  # noqa: F401
+
+        load_kernels()
+        name = _warm_start_name(self.warm_start)
+        if name is not None:
+            from . import make
+
+            try:
+                heuristic = make(name)
+            except SolverError:
+                return  # said in the result's message when the solve asks for it
+            prepare = getattr(heuristic, "prepare", None)
+            if prepare is not None:
+                prepare()
 
     # -- formulation ----------------------------------------------------------------------------
     def build(self, instance: Instance):
@@ -425,36 +552,77 @@ class MilpSolver(BaseSolver):
 
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
-        form = self.build(instance)
-        if isinstance(form, TwoIndex) and form.bounded:
-            form.tsp_bound = self._tsp_bound(instance, ctx)
-        model = form.model
-        integral = bool(np.all(instance.cost == np.round(instance.cost)))
-        self._integral = integral
+        if instance.n_sites <= self.dp_sites:
+            return self._solve_dp(instance)
+        try:
+            form = self.build(instance)
+        except SolverError as exc:
+            if self.warm_start is None or "max_vars" not in str(exc):
+                raise
+            form, too_large = None, str(exc)
+        # per-solve state (the solver object may be reused)
+        self._instance, self._lp_build_s, self._margin = instance, None, 0.05
+        self._x_best, self._best_value = None, math.inf
+        self._integral = bool(np.all(instance.cost == np.round(instance.cost)))
         messages: list[str] = []
+
+        # a cheap bound first: it answers an impossible fleet at once (budgets that cannot
+        # cover it) and is the bound of a run whose LP does not finish in time
+        hk_time = 1.0 if ctx.time_limit is None else max(0.02, min(1.0, 0.05 * ctx.time_left()))
+        bound = held_karp_bound(instance, time_limit=hk_time)
+        proof = fleet_budget_proof(instance, bound)
+        if proof:
+            return Result(None, Status.INFEASIBLE, message=proof)
+        ctx.report(bound=bound, stage="Held-Karp bound")
+        if form is None:
+            return self._without_model(instance, ctx, bound, too_large)
 
         incumbent: list[list[int]] | None = None
         best = math.inf
         if self.warm_start is not None:
-            incumbent = self._warm_start(instance, ctx, messages)
+            # a model that cannot be built and solved in time leaves the clock to the warm start
+            share = _WARM_SHARE
+            if (
+                ctx.time_limit is not None
+                and 2 * self._build_estimate(form) > 0.4 * ctx.time_left()
+            ):
+                share = 0.9
+            incumbent = self._warm_start(instance, ctx, messages, share)
             if incumbent is not None:
                 best = sum(instance.route_cost(r) for r in incumbent)
+                self._check_bound(bound, best, "Held-Karp")
                 ctx.report(best_cost=best, stage="warm start")
         hint = None if incumbent is None else form.encode(incumbent)
+        self._x_best, self._best_value = hint, best
 
-        bound = -math.inf
-        if form.has_lazy and self.root_cuts:
-            bound = max(bound, self._root_cuts(form, ctx))
+        if isinstance(form, TwoIndex) and form.bounded:
+            form.tsp_bound = self._tsp_bound(instance, ctx)
+        model = form.model
+        if form.has_lazy and self.root_cuts and self._root_fits(form, ctx):
+            root = self._root_cuts(form, ctx)
+            self._check_bound(root, best, "root LP")
+            bound = max(bound, root)
+            proof = fleet_budget_proof(instance, bound)
+            if proof:
+                return Result(None, Status.INFEASIBLE, message=proof)
             ctx.report(bound=bound, stage="root cuts")
 
-        backend = _backend(model, self.backend, self.threads, self.rel_gap, self.verbose)
-        # rows added after the build (root cuts) are in model.rows already
         state = {"best": best, "routes": incumbent, "bound": bound}
-        timed_out = False
-        if backend.callbacks and form.has_lazy:
-            timed_out = self._branch_and_cut(form, backend, hint, state, ctx)
-        else:
-            timed_out = self._resolve_loop(form, backend, hint, state, ctx)
+        # building the backend's model is not interruptible: start only if it fits the time
+        build = self._build_estimate(form)
+        timed_out = ctx.time_left() < 1.5 * build + 0.1
+        if timed_out and ctx.time_left() > 0.05:
+            messages.append(
+                f"no time left for the MIP (building it takes about {build:.2g} s here)"
+            )
+        if not timed_out:
+            self._margin = max(0.05, 0.5 * build)
+            backend = _backend(model, self.backend, self.threads, self.rel_gap, self.verbose)
+            # rows added after the build (root cuts) are in model.rows already
+            if backend.callbacks and form.has_lazy:
+                timed_out = self._branch_and_cut(form, backend, hint, state, ctx)
+            else:
+                timed_out = self._resolve_loop(form, backend, hint, state, ctx)
         if state.get("infeasible"):
             return Result(
                 None,
@@ -464,27 +632,75 @@ class MilpSolver(BaseSolver):
             )
 
         bound = state["bound"]
-        if integral and math.isfinite(bound):
+        if self._integral and math.isfinite(bound):
             bound = math.ceil(bound - 1e-6)
         routes, best = state["routes"], state["best"]
-        if routes is not None:
-            bound = min(bound, best)
+        self._check_bound(bound, best, "final")
         lower = None if not math.isfinite(bound) else float(bound)
         if routes is None:
+            proof = fleet_budget_proof(instance, bound)
+            if proof:
+                return Result(None, Status.INFEASIBLE, lower_bound=lower, message=proof)
             status = Status.TIME_LIMIT if timed_out else Status.NO_SOLUTION
             return Result(
                 None, status, lower_bound=lower, message="; ".join(messages + ["no solution found"])
             )
-        proved = best - bound <= max(self.rel_gap * abs(best), 1e-6 * max(1.0, abs(best)))
+        proved = self._proves(best, bound)
         status = Status.OPTIMAL if proved else (Status.TIME_LIMIT if timed_out else Status.FEASIBLE)
         return Result(
             Solution.from_indices(instance, self._robot_order(instance, routes)),
             status,
-            lower_bound=lower,
+            lower_bound=min(lower, best) if lower is not None else None,
             message="; ".join(messages),
         )
 
-    def _warm_start(self, instance, ctx, messages) -> list[list[int]] | None:
+    def _without_model(self, instance: Instance, ctx: Context, bound: float, why: str) -> Result:
+        """A model too large to build: the warm start's solution with the Held-Karp bound."""
+        messages = [why.replace("formulation: ", "") + ": solution from the warm start"]
+        limit = None if ctx.time_limit is None else max(0.01, 0.9 * ctx.time_left())
+        name = _warm_start_name(self.warm_start)
+        from . import make
+
+        res = make(name).solve(instance, seed=ctx.seed, time_limit=limit)
+        messages.append(f"warm start {name}: {res.status.value}")
+        if res.solution is None:
+            return Result(None, Status.NO_SOLUTION, lower_bound=bound, message="; ".join(messages))
+        self._check_bound(bound, res.solution.total_cost, "Held-Karp")
+        status = Status.TIME_LIMIT if res.status is Status.TIME_LIMIT else Status.FEASIBLE
+        return Result(
+            res.solution,
+            status,
+            lower_bound=min(bound, res.solution.total_cost),
+            message="; ".join(messages),
+        )
+
+    def _solve_dp(self, instance: Instance) -> Result:
+        """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s."""
+        value, routes = solve_subsets(instance)
+        if routes is None:
+            return Result(
+                None,
+                Status.INFEASIBLE,
+                message=f"budget: the subset DP (exact up to dp_sites={self.dp_sites} sites) "
+                "proved that no assignment of sites to robots meets the budgets",
+            )
+        return Result(
+            Solution.from_indices(instance, routes),
+            Status.OPTIMAL,
+            lower_bound=value,
+            message=f"solved exactly by the subset DP ({instance.n_sites} sites <= dp_sites)",
+        )
+
+    def _check_bound(self, bound: float, best: float, source: str) -> None:
+        """Raise :class:`InternalError` when a proven bound exceeds a validated solution's cost."""
+        if math.isfinite(best) and bound > best + 1e-6 * max(1.0, abs(best)):
+            name = getattr(self, "_instance", None)
+            raise InternalError(
+                f"milp: the {source} bound {bound:.10g} exceeds the cost {best:.10g} of a "
+                f"validated solution of {getattr(name, 'name', '?')}: a cut or bound is invalid"
+            )
+
+    def _warm_start(self, instance, ctx, messages, share: float) -> list[list[int]] | None:
         from . import make
 
         name = _warm_start_name(self.warm_start)
@@ -496,11 +712,17 @@ class MilpSolver(BaseSolver):
             messages.append(f"warm start unavailable: {exc}")
             return None
         left = ctx.time_left()
-        limit = None if math.isinf(left) else max(0.1, 0.1 * left)
-        if name == "cluster-ls" and instance.n_sites <= 300:
-            # under a time limit cluster-ls anneals until the limit; without one it stops by
-            # its stall rule, which is better and takes well under a second at this size
+        if math.isinf(left):
+            # without a limit cluster-ls stops by its stall rule: well under a second up to 300
+            # sites; above, a tenth of nothing is still nothing, so it runs by its own rule too
             limit = None
+        elif instance.n_sites <= _SMALL_SITES and left >= 1.0:
+            # the MIP is likely to prove such instances: a quick start by the stall rule
+            limit = None
+        else:
+            # a MIP that may not finish in time keeps the warm start's answer: give the
+            # heuristic a fair share of the limit (cluster-ls anneals until its limit)
+            limit = max(0.01, share * left)
         res = heuristic.solve(instance, seed=ctx.seed, time_limit=limit)
         value = f"{res.total_cost:.6g}" if res.solution is not None else "none"
         messages.append(f"warm start {name}: {value}")
@@ -527,7 +749,8 @@ class MilpSolver(BaseSolver):
             nodes = np.asarray(nodes, dtype=int)
             coords = None if instance.coords is None else np.asarray(instance.coords)[nodes]
             sub = Instance(
-                cost=np.array(instance.length[np.ix_(nodes, nodes)]),
+                # the shortest-path metric: a route may pass through sites outside the set
+                cost=np.array(instance.shortest_lengths[np.ix_(nodes, nodes)]),
                 coords=coords,
                 n_robots=1,
                 name=f"{instance.name}:tsp{len(nodes) - 1}",
@@ -553,16 +776,20 @@ class MilpSolver(BaseSolver):
 
     def _root_cuts(self, form, ctx: Context) -> float:
         """Cut rounds on the LP relaxation; adds the cuts to ``form.model``; returns its bound."""
+        t0 = ctx.elapsed()
         lp = _Cbc(form.model, 1, 0.0, lp=True)
+        self._lp_build_s = ctx.elapsed() - t0
         bound = -math.inf
+        stop = math.inf if ctx.time_limit is None else _ROOT_SHARE * ctx.time_limit
         for _ in range(self.root_cuts):
-            if ctx.time_left() < 1:
+            left = stop - ctx.elapsed()
+            if left < 0.05:
                 break
-            out = lp.solve(self._limit(ctx))
-            if out.x is None:
+            out = lp.solve(min(left, self._limit(ctx)))
+            if out.kind != "optimal":  # stopped by the clock: neither a bound nor a point to cut
                 break
-            bound = max(bound, out.value)
-            found = form.fractional_cuts(out.x)
+            bound = max(bound, out.bound)
+            found = self._valid(form.fractional_cuts(out.x))
             if not found:
                 break
             form.model.rows.extend(found)
@@ -573,7 +800,7 @@ class MilpSolver(BaseSolver):
         added: list[Row] = []
 
         def lazy(x: np.ndarray) -> list[Row]:
-            found = form.lazy_cuts(np.rint(x))
+            found = self._valid(form.lazy_cuts(np.rint(x)))
             added.extend(found)
             return found
 
@@ -581,18 +808,20 @@ class MilpSolver(BaseSolver):
         if self.node_cuts:
 
             def cut(x: np.ndarray) -> list[Row]:
-                return form.fractional_cuts(x, limit=20, min_cut=False)
+                return self._valid(form.fractional_cuts(x, limit=20, min_cut=False))
 
         out = backend.solve(self._limit(ctx), hint, lazy=lazy, user_cuts=cut)
         if out.kind == "infeasible":
-            if state["routes"] is None:
-                state["infeasible"] = True
+            if state["routes"] is not None:
+                raise InternalError(
+                    f"milp: {self.backend} says infeasible, but a validated solution of cost "
+                    f"{state['best']:.10g} exists: a cut or bound is invalid"
+                )
+            state["infeasible"] = True
             return False
+        self._take(state, form, out)
+        self._check_bound(out.bound, state["best"], f"{self.backend} dual")
         state["bound"] = max(state["bound"], out.bound)
-        if out.x is not None:
-            x = np.rint(out.x)
-            if not form.lazy_cuts(x) and out.value < state["best"]:
-                state["best"], state["routes"] = out.value, form.routes(x)
         if out.kind == "error":
             raise SolverError(f"backend: {self.backend} stopped with an error")
         return out.kind == "limit"
@@ -607,35 +836,46 @@ class MilpSolver(BaseSolver):
         is re-separated (GLOP), so the next round starts from a stronger model.
         """
         lp = _Cbc(form.model, 1, 0.0, lp=True) if self.root_cuts and form.has_lazy else None
-        rounds = 0
+        rounds, use_cutoff = 0, True
         while True:
             if ctx.time_left() <= 0.05:
                 return True
-            cutoff = self._cutoff(state["best"])
-            if math.isfinite(cutoff):
+            cutoff = self._cutoff(state["best"]) if use_cutoff else math.inf
+            # solutions the cutoff row excludes cost at least this much
+            excluded = self._excluded(state["best"]) if use_cutoff else math.inf
+            if math.isfinite(cutoff) or backend.has_cutoff:
                 backend.set_cutoff(cutoff)
-            out = backend.solve(self._limit(ctx), hint)
+            # no hint: the incumbent is what the cutoff row excludes (HiGHS fails on such a
+            # hint with an internal error, CBC ignores hints)
+            try:
+                out = backend.solve(self._limit(ctx))
+            except SolverError:
+                if not math.isfinite(cutoff):
+                    raise
+                # HiGHS fails with an internal error when the only solutions lie within its
+                # feasibility tolerance of the cutoff row: go on without the row
+                use_cutoff = False
+                continue
             rounds += 1
             state["rounds"] = rounds
             if out.kind == "infeasible":
-                if state["routes"] is None:
+                if state["routes"] is None:  # no cutoff row yet: the model itself is empty
                     state["infeasible"] = True
                 else:  # nothing better than the incumbent by more than the tolerance
-                    state["bound"] = max(state["bound"], state["best"])
+                    state["bound"] = max(state["bound"], excluded)
                 return False
             if out.kind == "error":
                 raise SolverError(f"backend: {self.backend} stopped with an error")
+            # the round's bound holds for the solutions under the cutoff; the others cost at
+            # least ``excluded``: the smaller of the two bounds the optimum
+            round_bound = min(out.bound, excluded)
+            state["bound"] = max(state["bound"], round_bound)
             if out.x is None:
-                state["bound"] = max(state["bound"], out.bound)
                 return True
             x = np.rint(out.x)
-            found = form.lazy_cuts(x)
-            if not found and out.value < state["best"]:
-                state["best"], state["routes"] = out.value, form.routes(x)
-                hint = x
-            # the round's bound holds for every solution under the cutoff, so with the
-            # incumbent it bounds the optimum (the final bound is min(bound, best))
-            state["bound"] = max(state["bound"], out.bound)
+            found = self._valid(form.lazy_cuts(x))
+            if not found:
+                self._take(state, form, out)
             if out.kind == "limit":
                 return True
             if not found:
@@ -664,9 +904,9 @@ class MilpSolver(BaseSolver):
             if ctx.time_left() < 1:
                 break
             out = lp.solve(self._limit(ctx))
-            if out.x is None:
+            if out.kind != "optimal":
                 break
-            found = form.fractional_cuts(out.x)
+            found = self._valid(form.fractional_cuts(out.x))
             if not found:
                 break
             form.model.rows.extend(found)
@@ -674,11 +914,53 @@ class MilpSolver(BaseSolver):
             added.extend(found)
         return added
 
+    def _take(self, state, form, out: _Outcome) -> bool:
+        """Keep ``out``'s integral point as the incumbent if it is a solution and better."""
+        if out.x is None:
+            return False
+        x = np.rint(out.x)
+        if form.lazy_cuts(x):
+            return False
+        routes = form.routes(x)
+        value = sum(self._instance.route_cost(r) for r in routes)  # recomputed, not the model's
+        if value < state["best"]:
+            state["best"], state["routes"] = value, routes
+            self._x_best, self._best_value = x, value
+            return True
+        return False
+
+    def _valid(self, rows: list[Row]) -> list[Row]:
+        """``rows``, after checking that none cuts off the best validated solution so far: a
+        cut that does is invalid, and the run must stop rather than prove a wrong optimum."""
+        x = getattr(self, "_x_best", None)
+        if x is not None:
+            for r in rows:
+                if r.violation(x) > 1e-6:
+                    raise InternalError(
+                        f"milp: a {r.name or 'lazy'} cut excludes a validated solution "
+                        f"(cost {self._best_value:.10g}) of {self._instance.name}: the cut is "
+                        "invalid"
+                    )
+        return rows
+
+    def _excluded(self, best: float) -> float:
+        """Least cost of a solution that the cutoff row of :meth:`_cutoff` excludes."""
+        if not math.isfinite(best):
+            return math.inf
+        return best if self._integral else self._cutoff(best)
+
     def _tolerance(self, best: float) -> float:
         return max(self.rel_gap * abs(best), 1e-6 * max(1.0, abs(best)))
 
+    def _proves(self, best: float, bound: float) -> bool:
+        """``bound`` proves ``best`` optimal within ``rel_gap`` (or, for integral costs, because
+        no solution lies between them)."""
+        if not math.isfinite(best):
+            return False
+        return bound >= self._cutoff(best) or best - bound <= self._tolerance(best)
+
     def _closed(self, state) -> bool:
-        return state["best"] - state["bound"] <= self._tolerance(state["best"])
+        return self._proves(state["best"], state["bound"])
 
     def _cutoff(self, best: float) -> float:
         """Upper bound on the objective of any solution still worth finding."""
@@ -688,9 +970,31 @@ class MilpSolver(BaseSolver):
             return best - 1 + 1e-6
         return best - self._tolerance(best)
 
+    def _root_fits(self, form, ctx: Context) -> bool:
+        """Whether building GLOP's model and solving it once fits before the root rounds stop
+        (GLOP takes about 1e-5 s a variable to build here, and as long again to solve)."""
+        if ctx.time_limit is None:
+            return True
+        nnz = sum(len(r.index) for r in form.model.rows)
+        need = 2 * (1e-5 * form.model.n_vars + 2e-6 * nnz)
+        return _ROOT_SHARE * ctx.time_limit - ctx.elapsed() > need
+
+    def _build_estimate(self, form) -> float:
+        """Seconds to build ``form`` in a backend: measured on the GLOP build where there was
+        one (the backends take about twice as long), else from the model's size."""
+        lp = getattr(self, "_lp_build_s", None)
+        if lp is not None:
+            return 2.0 * lp
+        nnz = sum(len(r.index) for r in form.model.rows)
+        return 2e-5 * form.model.n_vars + 4e-6 * nnz
+
     def _limit(self, ctx: Context) -> float:
+        """The time a backend call may take: what is left, less the margin by which the
+        backends overrun their limit (set up and tear down are not interruptible)."""
         left = ctx.time_left()
-        return 1e6 if math.isinf(left) else max(left, 0.05)
+        if math.isinf(left):
+            return 1e6
+        return max(left - getattr(self, "_margin", 0.05), 0.02)
 
 
 __all__ = ["MilpSolver"]

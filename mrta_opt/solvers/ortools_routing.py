@@ -13,7 +13,13 @@ Every robot used
     ``SetVehicleUsedWhenEmpty`` would not force a visit.
 Search
     The first solution, then the ``metaheuristic`` (guided local search by default) until the
-    time limit: the solve's ``time_limit`` if given, else ``default_time_limit`` seconds. The
+    time limit: the solve's ``time_limit`` if given, else ``default_time_limit`` seconds.
+    Under a time limit the search starts instead from
+    :func:`~.cluster_2opt.descended_start` (K-means clusters, nearest neighbour, our local
+    search), since the first-solution strategy finds nothing in 5 s at 1,000 sites; and when
+    building the model (two n x n matrices through Python lists, about 40 s at 10,000 sites
+    here) cannot fit the time left, OR-Tools is not started (status ``TIME_LIMIT``, no
+    solution, the message says why). The
     clock always ends the search, so a solution comes with status ``TIME_LIMIT``; when OR-Tools
     finds none in time the result has status ``NO_SOLUTION``.
 
@@ -41,6 +47,11 @@ METAHEURISTICS = ("GUIDED_LOCAL_SEARCH", "SIMULATED_ANNEALING", "TABU_SEARCH", "
 
 #: Seconds kept back from the time limit for building the model and reading the answer.
 _MARGIN_S = 0.05
+#: Seconds of model building per entry of each of the two matrices (Python lists for OR-Tools'
+#: transit matrices; measured: 0.17 s per million entries on the 2-core machine), with a
+#: safety factor applied where it is used.
+_BUILD_S_PER_ENTRY = 2e-7
+_BUILD_SAFETY = 1.5
 
 
 def scaled(matrix: np.ndarray, scale: float, up: bool = False) -> np.ndarray:
@@ -91,10 +102,30 @@ class OrToolsRouting(BaseSolver):
         if isinstance(s, bool) or not isinstance(s, int | float) or not s >= 1:
             raise SolverError(f"scale: must be a number >= 1, got {s!r}")
 
+    def prepare(self) -> None:
+        from ortools.constraint_solver import pywrapcp  # noqa: F401  (0.2 s to import)
+
+        from ..search.local_search import load_kernels  # the warm start's, under a time limit
+        from .cluster_2opt import load_kmeans
+
+        load_kmeans()
+        load_kernels()
+
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
         n, m, depot = instance.n_nodes, instance.n_robots, instance.depot
+        build = _BUILD_S_PER_ENTRY * 2 * n * n
+        if ctx.time_limit is not None and _BUILD_SAFETY * build > ctx.time_left():
+            return Result(
+                None,
+                Status.TIME_LIMIT,
+                message=(
+                    f"ortools-routing: not started: building its model (two {n} x {n} "
+                    f"matrices as Python lists) takes about {build:.3g} s, more than the "
+                    f"{ctx.time_left():.3g} s left"
+                ),
+            )
         arc = scaled(instance.cost, self.scale)
         length = scaled(instance.length, self.scale, up=True)
         cap = int(min(length.sum() + 1, 2**62))
@@ -102,18 +133,13 @@ class OrToolsRouting(BaseSolver):
 
         manager = pywrapcp.RoutingIndexManager(n, m, depot)
         routing = pywrapcp.RoutingModel(manager)
-        arc_list, length_list = arc.tolist(), length.tolist()
         node = manager.IndexToNode
-
-        def arc_cost(i: int, j: int) -> int:
-            return arc_list[node(i)][node(j)]
-
-        def arc_length(i: int, j: int) -> int:
-            return length_list[node(i)][node(j)]
-
-        cost_cb = routing.RegisterTransitCallback(arc_cost)
+        # matrices by node, looked up in C++ (a Python callback per arc is 1e6 calls a pass at
+        # 1,000 sites)
+        cost_cb = routing.RegisterTransitMatrix(arc.tolist())
         routing.SetArcCostEvaluatorOfAllVehicles(cost_cb)
-        length_cb = routing.RegisterTransitCallback(arc_length)
+        length_cb = routing.RegisterTransitMatrix(length.tolist())
+        del arc, length
         routing.AddDimensionWithVehicleCapacity(length_cb, 0, caps, True, "length")
         if not instance.allow_idle:
             for v in range(m):
@@ -126,10 +152,24 @@ class OrToolsRouting(BaseSolver):
         params.local_search_metaheuristic = getattr(
             routing_enums_pb2.LocalSearchMetaheuristic, self.metaheuristic
         )
+        start, started = None, ""
+        if ctx.time_limit is not None:
+            # a first-solution strategy must place every site under "every robot used": at
+            # 1,000 sites PATH_CHEAPEST_ARC finds nothing in 5 s; start from a quick good
+            # solution instead
+            from .cluster_2opt import descended_start
+
+            routes0 = descended_start(instance, ctx.seed, stop=ctx.expired)
+            if routes0 is not None:
+                start = routing.ReadAssignmentFromRoutes(routes0, True)
+                started = " from the clustered start" if start is not None else ""
         limit = ctx.time_left() if ctx.time_limit is not None else self.default_time_limit
         limit = max(0.01, limit - _MARGIN_S)
         params.time_limit.FromMilliseconds(max(1, int(limit * 1000)))
-        assignment = routing.SolveWithParameters(params)
+        if start is not None:
+            assignment = routing.SolveFromAssignmentWithParameters(start, params)
+        else:
+            assignment = routing.SolveWithParameters(params)
         if assignment is None:
             return Result(
                 None,
@@ -160,5 +200,5 @@ class OrToolsRouting(BaseSolver):
         return Result(  # the metaheuristic runs until the clock stops it
             solution,
             Status.TIME_LIMIT,
-            message=f"ortools-routing: {self.metaheuristic} for {limit:.3g} s",
+            message=f"ortools-routing: {self.metaheuristic} for {limit:.3g} s{started}",
         )

@@ -21,8 +21,15 @@ Every robot used (an exact transformation)
     :meth:`Solution.from_indices`, which recomputes the costs from the real matrix (the same as
     subtracting ``(n - m) * M`` and unscaling, without the rounding).
 Search
-    ``pyvrp.solve`` with ``MaxRuntime`` (the solve's time limit, else ``default_time_limit``)
-    and, if ``max_iterations`` is set, ``MaxIterations`` too, seeded by the solve's seed.
+    ``pyvrp.solve`` seeded by the solve's seed, stopped by the clock and, if ``max_iterations``
+    is set, ``MaxIterations`` too. Under a time limit the clock is the solve's own (so PyVRP's
+    set-up counts against the limit), and PyVRP starts from :func:`warm_start` (K-means
+    clusters routed by nearest neighbour, then our local search), since its own start, an
+    exhaustive local search from a random solution, runs outside any stopping criterion (5 s
+    at 1,000 sites). Without a time limit: ``MaxRuntime(default_time_limit)`` and PyVRP's own
+    start. When the set-up alone (quadratic in the sites: about 50 s at 10,000 sites here)
+    cannot fit the time left, PyVRP is not started: status ``TIME_LIMIT``, no solution, and
+    the message says why.
     Status ``FEASIBLE`` when the iteration limit ended the search, ``TIME_LIMIT`` when the clock
     did.
 
@@ -49,6 +56,11 @@ NOT_INSTALLED = "pyvrp: not installed; pip install mrta-opt[peers]"
 
 #: Seconds kept back from the time limit for building the model and reading the answer.
 _MARGIN_S = 0.05
+#: Seconds of set-up per cost-matrix entry: our problem data plus PyVRP's neighbour lists, both
+#: quadratic in the sites and outside any stopping criterion (measured on the 2-core machine:
+#: 0.35 s at 1,000 sites, 23 s + 26 s at 10,000), with a safety factor applied where it is used.
+_SETUP_S_PER_ENTRY = 5e-7
+_SETUP_SAFETY = 1.5
 
 
 @register("pyvrp")
@@ -76,6 +88,18 @@ class PyVRPSolver(BaseSolver):
         if isinstance(s, bool) or not isinstance(s, int | float) or not s >= 1:
             raise SolverError(f"scale: must be a number >= 1, got {s!r}")
 
+    def prepare(self) -> None:
+        try:
+            import pyvrp  # noqa: F401
+        except ImportError:
+            return  # _solve says so
+        # what warm_start uses under a time limit
+        from ..search.local_search import load_kernels
+        from .cluster_2opt import load_kmeans
+
+        load_kmeans()
+        load_kernels()
+
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         try:
             import pyvrp
@@ -83,13 +107,40 @@ class PyVRPSolver(BaseSolver):
         except ImportError:
             raise SolverError(NOT_INSTALLED) from None
 
+        setup = _SETUP_S_PER_ENTRY * instance.n_nodes**2
+        if ctx.time_limit is not None and _SETUP_SAFETY * setup > ctx.time_left():
+            return Result(
+                None,
+                Status.TIME_LIMIT,
+                message=(
+                    f"pyvrp: not started: its set-up alone (problem data and neighbour lists, "
+                    f"quadratic in the sites) takes about {setup:.3g} s at {instance.n_sites} "
+                    f"sites, more than the {ctx.time_left():.3g} s left"
+                ),
+            )
         data, order, robots_of_type = problem_data(instance, self.scale, pyvrp)
-        limit = ctx.time_left() if ctx.time_limit is not None else self.default_time_limit
-        limit = max(0.01, limit - _MARGIN_S)
-        stop = MaxRuntime(limit)
+        if ctx.time_limit is not None:
+            # our clock, not MaxRuntime's: that one starts after PyVRP's set-up (neighbour
+            # lists, local search, initial solution), which takes seconds at 1,000 sites
+            limit = ctx.time_limit
+
+            def stop(best_cost: float) -> bool:
+                return ctx.time_left() <= _MARGIN_S
+
+            init = warm_start(instance, ctx, data, order, robots_of_type, pyvrp)
+        else:
+            limit = max(0.01, self.default_time_limit - _MARGIN_S)
+            stop, init = MaxRuntime(limit), None
         if self.max_iterations is not None:
             stop = MultipleCriteria([MaxIterations(self.max_iterations), stop])
-        res = pyvrp.solve(data, stop=stop, seed=ctx.seed, collect_stats=False, display=False)
+        res = pyvrp.solve(
+            data,
+            stop=stop,
+            seed=ctx.seed,
+            collect_stats=False,
+            display=False,
+            initial_solution=init,
+        )
         best = res.best
         if not best.is_feasible():
             return Result(
@@ -132,6 +183,29 @@ class PyVRPSolver(BaseSolver):
         )
 
 
+def warm_start(instance: Instance, ctx: Context, data, order, robots_of_type, pyvrp):
+    """A PyVRP ``Solution`` to start from under a time limit:
+    :func:`~.cluster_2opt.descended_start` (``None`` when its budget repair fails: PyVRP then
+    builds its own start).
+
+    PyVRP's own start (a random solution improved by an exhaustive local search) runs before
+    its stopping criterion is first asked: about 5 s at 1,000 sites and far longer at 10,000.
+    From routes that are not locally optimal its first iterations are long too (one took 4.7 s
+    at 1,000 sites from nearest-neighbour routes, about 0.1 s from the descended ones).
+    """
+    from .cluster_2opt import descended_start
+
+    routes = descended_start(instance, ctx.seed, stop=ctx.expired)
+    if routes is None:
+        return None
+    client = {int(v): c for c, v in enumerate(order)}  # matrix index -> PyVRP client index
+    type_of = {k: t for t, ks in robots_of_type.items() for k in ks}
+    return pyvrp.Solution(
+        data,
+        [pyvrp.Route(data, [client[v] for v in r], type_of[k]) for k, r in enumerate(routes) if r],
+    )
+
+
 def problem_data(instance: Instance, scale: float, pyvrp):
     """PyVRP ``ProblemData`` for ``instance``.
 
@@ -169,4 +243,4 @@ def problem_data(instance: Instance, scale: float, pyvrp):
     return data, sites, robots_of_type
 
 
-__all__ = ["NOT_INSTALLED", "PyVRPSolver", "problem_data"]
+__all__ = ["NOT_INSTALLED", "PyVRPSolver", "problem_data", "warm_start"]

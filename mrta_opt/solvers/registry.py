@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import inspect
 from collections.abc import Callable
-from importlib.metadata import entry_points
 from typing import Any
 
 from ..errors import SolverError
@@ -19,6 +18,9 @@ from ..result import Result
 from .base import Progress, Solver, finalize
 
 ENTRY_POINT_GROUP = "mrta_opt.solvers"
+
+#: Seconds :func:`run` (``mrta_opt.solve``) and ``mrta-opt solve`` give a lower bound by default.
+DEFAULT_BOUND_S = 5.0
 
 Factory = Callable[..., Solver]
 _REGISTRY: dict[str, Factory] = {}
@@ -49,6 +51,8 @@ def _load_entry_points() -> None:
     global _entry_points_loaded
     if _entry_points_loaded:
         return
+    from importlib.metadata import entry_points  # scans every installed package: on demand
+
     _entry_points_loaded = True
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         if ep.name in _REGISTRY:
@@ -86,6 +90,8 @@ def _describe(f: Factory) -> str:
 
 
 def get(name: str) -> Factory:
+    if name in _REGISTRY:  # registered names win over entry points: no need to scan for them
+        return _REGISTRY[name]
     _load_entry_points()
     try:
         return _REGISTRY[name]
@@ -130,16 +136,20 @@ def run(
     seed: int = 0,
     time_limit: float | None = None,
     progress: Progress | None = None,
-    bound: float | None = None,
+    bound: float | None = DEFAULT_BOUND_S,
     uncross: bool = False,
     **options: Any,
 ) -> Result:
     """Solve ``instance`` with a registered solver (by name) or a solver object.
 
-    The result is validated and its metrics computed, whatever solver made it. With ``bound``
-    (seconds), a solution that came without a lower bound gets one from
-    :func:`mrta_opt.bounds.lower_bound` within that time, so its gap can be stated; the bound's
-    time is not part of ``runtime_s``. With ``uncross``, crossings between robots are removed
+    The result is validated and its metrics computed, whatever solver made it. A solution that
+    came without a lower bound gets one from :func:`mrta_opt.bounds.lower_bound` within
+    ``bound`` seconds (default :data:`DEFAULT_BOUND_S`, as ``mrta-opt solve --bound-time``), so
+    ``result.gap`` says how far from optimal it can be; ``bound=None`` or ``0`` skips it. On by
+    default because a cost alone does not tell a user whether it is good, and the toolkit exists
+    to say so; the bound costs about 0.1 s at 50 sites and at most ``bound`` seconds at any size,
+    is not part of ``runtime_s`` and not charged to ``time_limit``: turn it off when timing many
+    solves or when the optimum is known. With ``uncross``, crossings between robots are removed
     afterwards by tail exchanges within the budgets (:func:`mrta_opt.search.uncross.uncross`).
     """
     if isinstance(solver, str):

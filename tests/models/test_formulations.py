@@ -21,7 +21,9 @@ def test_formulations_match_brute_force(seed):
     inst = random_instance(seed)
     best, _ = brute_force(inst)
     for formulation in ("two_index", "three_index"):
-        res = make("milp", formulation=formulation, backend="scip", warm_start=None).solve(inst)
+        res = make(
+            "milp", dp_sites=0, formulation=formulation, backend="scip", warm_start=None
+        ).solve(inst)
         if math.isinf(best):
             assert res.status is Status.INFEASIBLE, (formulation, res.status)
         else:
@@ -64,7 +66,7 @@ def test_heterogeneous_and_asymmetric_with_three_index():
         budgets = [float(cost[0].max() + cost[:, 0].max()) * (1 + trial), 400.0]
         inst = Instance(cost=cost, n_robots=2, budgets=budgets, allow_idle=bool(trial % 2))
         best, _ = brute_force(inst)
-        res = make("milp", warm_start=None).solve(inst)  # auto picks three_index
+        res = make("milp", dp_sites=0, warm_start=None).solve(inst)  # auto picks three_index
         if math.isinf(best):
             assert res.status is Status.INFEASIBLE
         else:

@@ -40,7 +40,7 @@ def test_default_stops_by_itself_quickly():
     inst = uniform(49, 0, n_robots=4, budgets=500)
     solve(inst, solver="cluster-ls", seed=0, iterations=5)  # compiled kernels loaded
     t = time.perf_counter()
-    res = solve(inst, solver="cluster-ls", seed=0)
+    res = solve(inst, solver="cluster-ls", seed=0, bound=None)
     assert res.status is Status.FEASIBLE
     assert time.perf_counter() - t < 2.0  # about 50 ms alone; slack for a busy machine
 

@@ -40,7 +40,7 @@ FAST: dict[str, dict] = {
     "cluster-ls": {"iterations": 200},
 }
 #: solvers too slow for the 49-site instance in a unit test (exact solvers)
-SMALL_ONLY = {"milp"}
+SMALL_ONLY = {"milp", "subset-dp"}
 HAS_PYVRP = importlib.util.find_spec("pyvrp") is not None
 
 

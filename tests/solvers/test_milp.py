@@ -75,20 +75,24 @@ def test_bad_options(options, field):
 def test_two_index_refuses_different_budgets():
     inst = euclid([[0, 0], [1, 0], [0, 1], [1, 1]], n_robots=2, budgets=[10, 20])
     with pytest.raises(SolverError, match="different budgets need three_index"):
-        make("milp", formulation="two_index").solve(inst)
+        make("milp", dp_sites=0, formulation="two_index").solve(inst)
 
 
 def test_two_index_refuses_asymmetric():
     cost = np.array([[0, 1, 2], [5, 0, 1], [2, 1, 0]], float)
     with pytest.raises(SolverError, match="symmetric"):
-        make("milp", formulation="two_index").solve(Instance(cost=cost))
+        make("milp", dp_sites=0, formulation="two_index").solve(Instance(cost=cost))
 
 
 def test_model_too_large_is_an_error_not_a_hang():
     rng = np.random.default_rng(0)
     inst = euclid(rng.uniform(0, 100, (120, 2)), n_robots=20)
     with pytest.raises(SolverError, match="max_vars"):
-        make("milp", formulation="three_index").solve(inst)
+        make("milp", formulation="three_index", warm_start=None).solve(inst)
+    # with a warm start the answer is the heuristic's solution with the Held-Karp bound
+    res = make("milp", formulation="three_index").solve(inst, time_limit=2)
+    assert res.status in (Status.FEASIBLE, Status.TIME_LIMIT) and res.solution is not None
+    assert "max_vars" in res.message and res.lower_bound <= res.total_cost
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -100,7 +104,7 @@ def test_twelve_sites_on_a_circle(backend):
     perimeter = float(np.hypot(*(xy - np.roll(xy, 1, axis=0)).T).sum())
     order = rng.permutation(13)
     inst = euclid(xy[order])
-    res = make("milp", backend=backend, warm_start=None).solve(inst)
+    res = make("milp", dp_sites=0, backend=backend, warm_start=None).solve(inst)
     assert res.status is Status.OPTIMAL
     assert res.total_cost == pytest.approx(perimeter)
     assert res.gap == pytest.approx(0, abs=1e-9)
@@ -111,7 +115,9 @@ def test_twelve_sites_on_a_circle(backend):
 def test_budget_infeasible_is_proven(backend, formulation):
     # each site alone fits the budget, but one robot cannot serve all four
     inst = euclid([[0, 0], [10, 0], [0, 10], [-10, 0], [0, -10]], n_robots=1, budgets=25)
-    res = make("milp", backend=backend, formulation=formulation, warm_start=None).solve(inst)
+    res = make("milp", dp_sites=0, backend=backend, formulation=formulation, warm_start=None).solve(
+        inst
+    )
     assert res.status is Status.INFEASIBLE
     assert res.solution is None
 
@@ -131,7 +137,7 @@ def test_service_times_count_against_budgets(backend):
         allow_idle=True,
     )
     best, _ = brute_force(inst)
-    res = make("milp", backend=backend, warm_start=None).solve(inst)
+    res = make("milp", dp_sites=0, backend=backend, warm_start=None).solve(inst)
     if math.isinf(best):
         assert res.status is Status.INFEASIBLE
     else:
@@ -144,8 +150,8 @@ def test_warm_start(warm_start):
         pytest.skip("cluster-ls not registered")
     rng = np.random.default_rng(5)
     inst = euclid(np.r_[[[50, 50]], rng.uniform(0, 100, (20, 2))], n_robots=3, budgets=250)
-    res = make("milp", warm_start=warm_start).solve(inst, seed=1)
-    ref = make("milp", warm_start=None).solve(inst)
+    res = make("milp", dp_sites=0, warm_start=warm_start).solve(inst, seed=1)
+    ref = make("milp", dp_sites=0, warm_start=None).solve(inst)
     assert res.status is ref.status
     if ref.status is Status.OPTIMAL:
         assert res.total_cost == pytest.approx(ref.total_cost)
@@ -168,10 +174,13 @@ def test_resolve_loop_keeps_the_warm_start_as_cutoff(backend):
     inst = euclid(np.r_[[[0, 0]], rng.uniform(0, 100, (14, 2))], n_robots=2, budgets=330)
     ref = make("milp", backend="scip", warm_start=None).solve(inst, time_limit=30)
     assert ref.status is Status.OPTIMAL
-    res = make("milp", backend=backend, warm_start="auto").solve(inst, seed=0, time_limit=30)
+    res = make("milp", dp_sites=0, backend=backend, warm_start="auto").solve(
+        inst, seed=0, time_limit=30
+    )
     assert res.status is Status.OPTIMAL
     assert res.total_cost == pytest.approx(ref.total_cost)
-    assert res.lower_bound == pytest.approx(ref.total_cost)
+    # the proof is "nothing cheaper than the cutoff row, best - 1e-6 best": that is the bound
+    assert ref.total_cost * (1 - 2e-6) <= res.lower_bound <= res.total_cost
 
 
 def test_large_sets_use_the_tsp_bound():
@@ -200,7 +209,7 @@ def test_large_sets_use_the_tsp_bound():
 
 def test_idle_robots_get_empty_routes():
     inst = euclid([[0, 0], [1, 0], [2, 0], [3, 0]], n_robots=3, allow_idle=True)
-    res = make("milp", warm_start=None).solve(inst)
+    res = make("milp", dp_sites=0, warm_start=None).solve(inst)
     assert res.status is Status.OPTIMAL
     assert res.total_cost == pytest.approx(6.0)
     assert len(res.solution.routes) == 3 and res.solution.robots_used == 1
@@ -211,7 +220,7 @@ def test_time_limit_reports_incumbent_and_bound(backend):
     rng = np.random.default_rng(2)
     inst = euclid(np.r_[[[0, 0]], rng.uniform(0, 100, (150, 2))], n_robots=6, budgets=330)
     limit = 4.0
-    res = make("milp", backend=backend).solve(inst, time_limit=limit)
+    res = make("milp", dp_sites=0, backend=backend).solve(inst, time_limit=limit)
     assert res.status is Status.TIME_LIMIT
     assert res.runtime_s <= 1.1 * limit + 2
     assert res.solution is not None and res.lower_bound is not None
@@ -226,7 +235,7 @@ def test_time_limit_reports_incumbent_and_bound(backend):
 def test_tsplib_optima(backend, name, optimum):
     inst = tsplib_instance(name)
     assert inst.n_robots == 1
-    res = make("milp", backend=backend, warm_start=None).solve(inst, time_limit=300)
+    res = make("milp", dp_sites=0, backend=backend, warm_start=None).solve(inst, time_limit=300)
     assert res.status is Status.OPTIMAL
     assert res.total_cost == pytest.approx(optimum)
     assert res.lower_bound == pytest.approx(optimum)
@@ -256,7 +265,7 @@ def test_paper_instances_proven_within_60s(backend):
     for s in [1, 2] if SMALL else range(10):
         name = f"paper-s{s}"
         inst = read(OPTIMA.parent / f"{name}.vrp")
-        res = make("milp", backend=backend).solve(inst, seed=0, time_limit=60)
+        res = make("milp", dp_sites=0, backend=backend).solve(inst, seed=0, time_limit=60)
         assert res.status is Status.OPTIMAL, (name, res.status, res.gap)
         assert res.total_cost == pytest.approx(optima[name], rel=1e-6), name
         assert res.lower_bound == pytest.approx(optima[name], rel=1e-6), name
@@ -275,7 +284,7 @@ def test_uniform_sites_no_budget_proven():
     for seed in [0] if SMALL else [0, 1]:
         rng = np.random.default_rng(seed)
         inst = euclid(np.r_[[[0.0, 0.0]], rng.uniform(0, 100, size=(n, 2))], n_robots=4)
-        res = make("milp").solve(inst, seed=0, time_limit=limit)
+        res = make("milp", dp_sites=0).solve(inst, seed=0, time_limit=limit)
         assert res.status is Status.OPTIMAL, (seed, res.status, res.gap)
         assert res.gap == pytest.approx(0, abs=1e-9)
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import textwrap
+import time
+from dataclasses import dataclass
 
 import pytest
 from helpers import uniform
@@ -12,6 +15,7 @@ from mrta_opt import solve, solvers
 from mrta_opt.errors import SolverError, ValidationError
 from mrta_opt.result import Result, Status
 from mrta_opt.solution import Solution
+from mrta_opt.solvers import BaseSolver
 
 
 def test_builtins_are_listed_with_descriptions():
@@ -85,3 +89,48 @@ def test_entry_point_plugin_is_discovered(tmp_path, monkeypatch):
         solvers.unregister("dummy-round-robin")
         sys.modules.pop("mrta_dummy_plugin", None)
         solvers.registry.refresh()
+
+
+#: Imported only by the solvers, bounds or plots that use them (each costs 0.1-1 s).
+HEAVY = ("sklearn", "numba", "scipy", "ortools", "matplotlib", "pyvrp")
+
+
+def test_listing_the_solvers_imports_no_heavy_library():
+    code = (
+        "import sys, mrta_opt; from mrta_opt import solvers; assert solvers.available();"
+        "from mrta_opt.cli import main; main(['solvers']);"
+        f"print(sorted(h for h in {HEAVY!r} if h in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "cluster-ls" in proc.stdout and "subset-dp" in proc.stdout
+    assert proc.stdout.splitlines()[-1] == "[]"
+
+
+def test_prepare_runs_before_the_clock_and_is_reported():
+    @dataclass
+    class Slow(BaseSolver):
+        name = "test-slow-loader"
+        prepared: int = 0
+
+        def prepare(self):
+            self.prepared += 1
+            time.sleep(0.3)  # a library import, a kernel loaded from the cache
+
+        def _solve(self, instance, ctx):
+            assert ctx.elapsed() < 0.1  # the clock started after loading
+            routes = [[int(s)] for s in instance.sites]
+            return Result(Solution.from_indices(instance, routes), Status.FEASIBLE)
+
+    solver = Slow()
+    res = solver.solve(uniform(2, n_robots=2), time_limit=0.1)
+    assert solver.prepared == 1 and res.load_s >= 0.3 and res.runtime_s < 0.1
+    assert "after 0.3" in res.summary()
+
+
+def test_builtin_solvers_load_their_code_once():
+    inst = uniform(8, n_robots=2)
+    for name in ("cluster-2opt", "cluster-ls", "ga"):
+        solvers.make(name).solve(inst)  # loads
+        again = solvers.make(name).solve(inst)
+        assert again.load_s < 0.05, (name, again.load_s)
