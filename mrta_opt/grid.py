@@ -91,13 +91,21 @@ class PathTable(Mapping):
     """Shortest paths between nodes, rebuilt on demand from Dijkstra's predecessor arrays.
 
     ``table[i, j]`` is the ``(k, 2)`` polyline of ``(x, y)`` cell centres from node ``i`` to
-    node ``j`` (matrix indices): its end points and the cells where it turns.
+    node ``j`` (matrix indices): its end points and the cells where it turns. ``free`` is the
+    map the paths run on (``free[row, col]``), kept so plots can draw the obstacles.
     """
 
-    def __init__(self, predecessors: np.ndarray, cells: np.ndarray, width: int):
+    def __init__(
+        self,
+        predecessors: np.ndarray,
+        cells: np.ndarray,
+        width: int,
+        free: np.ndarray | None = None,
+    ):
         self._pred = predecessors
         self._cells = cells
         self._width = width
+        self.free = free
 
     def __getitem__(self, key: tuple[int, int]) -> np.ndarray:
         i, j = key
@@ -148,7 +156,7 @@ def shortest_paths(free: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, Pa
     if not np.isfinite(cost).all():
         i, j = np.argwhere(~np.isfinite(cost))[0]
         raise InstanceError(f"coords: node {j + 1} cannot be reached from node {i + 1} on the map")
-    return cost, PathTable(pred, cells, w)
+    return cost, PathTable(pred, cells, w, free=free)
 
 
 def random_cells(free: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
