@@ -11,7 +11,14 @@ and return, each within its budget; minimise the total travel cost (the paper's 
 
 from __future__ import annotations
 
-from .errors import InputError, InstanceError, InternalError, SolverError, ValidationError
+from .errors import (
+    InputError,
+    InstanceError,
+    InternalError,
+    ResourceError,
+    SolverError,
+    ValidationError,
+)
 from .instance import Instance
 from .io.tsplib import read as load_instance
 from .metrics import Metrics, evaluate
@@ -25,6 +32,7 @@ __all__ = [
     "InstanceError",
     "InternalError",
     "Metrics",
+    "ResourceError",
     "Result",
     "Solution",
     "SolverError",

@@ -14,6 +14,11 @@ class InstanceError(InputError):
     """A malformed instance file or an invalid instance parameter."""
 
 
+class ResourceError(InputError):
+    """An input too large for this machine, found before trying: the message names the file or
+    field, the memory it would take and what is available."""
+
+
 class SolverError(InputError):
     """An unknown solver, backend or option, or an option value out of range."""
 

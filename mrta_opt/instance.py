@@ -9,13 +9,14 @@ downstream assumes straight-line legs except where :meth:`Instance.leg` says so.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from .errors import InstanceError
+from .errors import InstanceError, ResourceError
 
 Budget = float | Sequence[float] | np.ndarray | None
 
@@ -30,6 +31,44 @@ def budget_limit(budget):
     b = np.asarray(budget, dtype=float)
     out = b + BUDGET_RTOL * np.maximum(1.0, np.abs(np.where(np.isfinite(b), b, 1.0)))
     return float(out) if out.ndim == 0 else out
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), or ``None`` where
+    the system does not say."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024  # the file says kB and means KiB
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _gb(nbytes: float) -> str:
+    return f"{nbytes / 1e9:.1f} GB" if nbytes >= 1e8 else f"{nbytes / 1e6:.1f} MB"
+
+
+def check_matrix_memory(n: int, where: str, per_node: float = 0.0) -> None:
+    """Raise :class:`ResourceError` if an ``n x n`` float64 cost matrix would not fit in the
+    memory available (:func:`available_memory`), before anything is allocated.
+
+    ``per_node`` adds working memory that grows with ``n`` alone (bytes per node, e.g. a grid
+    map's Dijkstra arrays). ``where`` starts the message (a file, or a field). Without a figure
+    from the system nothing is checked: the allocation itself will tell.
+    """
+    need = 8.0 * n * n + per_node * n
+    free = available_memory()
+    if free is None or need <= free:
+        return
+    # the largest n with 8 n^2 + per_node n <= free
+    fits = int((-per_node + math.sqrt(per_node * per_node + 32.0 * free)) / 16.0)
+    extra = f" and {_gb(per_node * n)} of working memory" if per_node else ""
+    raise ResourceError(
+        f"{where}: {n} nodes need {_gb(need)} of memory (a cost matrix of {n} x {n}, n*n*8 bytes"
+        f"{extra}), but only {_gb(free)} is available (MemAvailable); about {fits} nodes fit"
+    )
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -86,11 +125,23 @@ class Instance:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        cost = np.array(self.cost, dtype=float)
+        cost = self.cost
+        if not _owned_readonly(cost):
+            try:
+                cost = np.array(cost, dtype=float)  # our own copy: the instance is immutable
+            except MemoryError:
+                shape = np.shape(self.cost)
+                raise ResourceError(
+                    f"cost: no memory for a copy of the {shape} cost matrix "
+                    f"({_gb(8.0 * math.prod(shape))})"
+                ) from None
         if cost.ndim != 2 or cost.shape[0] != cost.shape[1] or cost.shape[0] < 2:
             raise InstanceError(f"cost: need a square matrix of >= 2 nodes, got shape {cost.shape}")
         n = cost.shape[0]
-        np.fill_diagonal(cost, 0.0)  # a node's cost to itself is never used
+        if np.diagonal(cost).any():  # a node's cost to itself is never used
+            if not cost.flags.writeable:
+                cost = cost.copy()
+            np.fill_diagonal(cost, 0.0)
         if not np.isfinite(cost).all():  # two passes over n^2 values, no n^2 temporaries kept
             i, j = np.argwhere(~np.isfinite(cost))[0]
             what = "not a number" if np.isnan(cost[i, j]) else "infinite: unreachable"
@@ -273,6 +324,19 @@ class Instance:
         return self.route_cost(route) + float(
             self.service_times[np.asarray(route, dtype=int)].sum()
         )
+
+
+def _owned_readonly(a) -> bool:
+    # A float64 array that owns its data and is read-only (another instance's matrix, or one the
+    # reader built and handed over) can be shared as it is: nobody can write to it, and an
+    # n x n copy is what a large instance cannot afford.
+    return (
+        isinstance(a, np.ndarray)
+        and a.dtype == np.float64
+        and a.base is None
+        and not a.flags.writeable
+        and a.flags.c_contiguous
+    )
 
 
 def shortest_path_lengths(weights: np.ndarray) -> np.ndarray:

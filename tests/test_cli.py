@@ -205,7 +205,7 @@ def test_gap_comes_with_a_bound_unless_skipped(tmp_path, capsys):
     assert code == 0 and 0 < record["lower_bound"] <= record["total_cost"]
     assert record["gap"] == pytest.approx(1 - record["lower_bound"] / record["total_cost"])
     # the proven optimum of paper-s0 lies between the bound and the heuristic's cost
-    assert record["lower_bound"] <= 721.7544 <= record["total_cost"]
+    assert record["lower_bound"] <= 721.754397 <= record["total_cost"] + 1e-6
     code, _, _ = run_cli(capsys, "solve", PAPER, "--output", str(out_json), "--bound-time", "0")
     record = json.loads(out_json.read_text())
     assert record["lower_bound"] is None and record["gap"] is None
@@ -213,8 +213,9 @@ def test_gap_comes_with_a_bound_unless_skipped(tmp_path, capsys):
 
 def test_uncross_removes_crossings_and_cost(tmp_path, capsys):
     plain, fixed = tmp_path / "a.json", tmp_path / "b.json"
-    assert run_cli(capsys, "solve", PAPER, "--output", str(plain))[0] == 0
-    assert run_cli(capsys, "solve", PAPER, "--uncross", "--output", str(fixed))[0] == 0
+    paper = ["solve", PAPER, "--solver", "cluster-2opt"]  # the default has no crossings
+    assert run_cli(capsys, *paper, "--output", str(plain))[0] == 0
+    assert run_cli(capsys, *paper, "--uncross", "--output", str(fixed))[0] == 0
     a, b = json.loads(plain.read_text()), json.loads(fixed.read_text())
     assert a["crossings"] > 0 and b["crossings"] == 0
     assert b["total_cost"] < a["total_cost"]

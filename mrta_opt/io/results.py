@@ -29,7 +29,19 @@ JSON_KEYS = (
     "load_s",
     "lower_bound",
     "gap",
+    "objective",
+    "instance_file",
+    "time_limit",
+    "allow_idle",
+    "uncross",
+    "bound_time",
+    "options",
+    "message",
+    "version",
 )
+
+#: What the record's objective means: the sum of the route costs (the paper's Eq. 1).
+OBJECTIVE = "sum"
 
 
 def _num(x: float | None) -> float | None:
@@ -37,8 +49,25 @@ def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def to_record(instance: Instance, result: Result) -> dict[str, Any]:
-    """The result as a plain dict with exactly :data:`JSON_KEYS`."""
+def to_record(
+    instance: Instance,
+    result: Result,
+    *,
+    instance_file: str | Path | None = None,
+    time_limit: float | None = None,
+    uncross: bool = False,
+    bound_time: float | None = None,
+    options: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The result as a plain dict with exactly :data:`JSON_KEYS`.
+
+    With the run's settings (the file it read, the time limit, uncross, the seconds given to
+    the lower bound and the solver's options, defaults included) the record holds all it takes
+    to repeat the run: ``mrta-opt solve`` fills them in; from Python they are ``None`` unless
+    given. ``budgets`` and ``n_robots`` are the instance's as solved, overrides included.
+    """
+    from .. import __version__  # the package imports io first: at call time
+
     sol, mt = result.solution, result.metrics
     record = {
         "instance": instance.name,
@@ -57,13 +86,35 @@ def to_record(instance: Instance, result: Result) -> dict[str, Any]:
         "load_s": result.load_s,
         "lower_bound": _num(result.lower_bound),
         "gap": _num(result.gap),
+        "objective": OBJECTIVE,
+        "instance_file": None if instance_file is None else str(instance_file),
+        "time_limit": time_limit,
+        "allow_idle": bool(instance.allow_idle),
+        "uncross": bool(uncross),
+        "bound_time": bound_time,
+        "options": None if options is None else _plain(options),
+        "message": result.message,
+        "version": __version__,
     }
     assert tuple(record) == JSON_KEYS
     return record
 
 
-def write_json(instance: Instance, result: Result, path: str | Path) -> None:
-    _write(path, json.dumps(to_record(instance, result), indent=2) + "\n")
+def _plain(options: dict[str, Any]) -> dict[str, Any]:
+    """Options as JSON values: anything JSON cannot hold becomes its ``repr``."""
+    out = {}
+    for key, value in options.items():
+        try:
+            json.dumps(value, allow_nan=False)
+            out[key] = value
+        except (TypeError, ValueError):
+            out[key] = repr(value)
+    return out
+
+
+def write_json(instance: Instance, result: Result, path: str | Path, **run: Any) -> None:
+    """Write :func:`to_record` as JSON; ``run`` takes its keyword arguments (the settings)."""
+    _write(path, json.dumps(to_record(instance, result, **run), indent=2) + "\n")
 
 
 def sol_text(instance: Instance, result: Result) -> str:

@@ -22,17 +22,18 @@ here, keeping the node ids as they appear in the file.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 from vrplib.parse.parse_utils import text2lines
 from vrplib.parse.parse_vrplib import group_specifications_and_sections, parse_specification
 
-from ..errors import InstanceError
-from ..instance import Budget, Instance
+from ..errors import InstanceError, ResourceError
+from ..instance import Budget, Instance, check_matrix_memory
 
 __all__ = [
     "COORD_TYPES",
@@ -42,6 +43,7 @@ __all__ = [
     "read",
     "read_tour",
     "write",
+    "write_points",
 ]
 
 PathLike = str | os.PathLike[str]
@@ -73,6 +75,8 @@ SECTIONS = frozenset(
         "DISPLAY_DATA_SECTION",
     }
 )
+log = logging.getLogger(__name__)
+
 TOUR_KEYWORDS = frozenset({"NAME", "TYPE", "COMMENT", "DIMENSION"})
 
 _PI = 3.141592  # TSPLIB95's value, not math.pi: the published GEO optima depend on it
@@ -85,16 +89,13 @@ def _nint(x: np.ndarray) -> np.ndarray:
     return np.floor(x + 0.5)
 
 
-def _deltas(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return (
-        coords[:, None, 0] - coords[None, :, 0],
-        coords[:, None, 1] - coords[None, :, 1],
-    )
+def _deltas(a: np.ndarray, b: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    b = a if b is None else b
+    return a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1]
 
 
-def _euclid(coords: np.ndarray) -> np.ndarray:
-    # in place: at 10,000 nodes each n x n temporary is 800 MB
-    dx, dy = _deltas(coords)
+def _euclid(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    dx, dy = _deltas(a, b)
     dx *= dx
     dy *= dy
     dx += dy
@@ -102,8 +103,8 @@ def _euclid(coords: np.ndarray) -> np.ndarray:
     return np.sqrt(dx, out=dx)
 
 
-def _att(coords: np.ndarray) -> np.ndarray:
-    dx, dy = _deltas(coords)
+def _att(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    dx, dy = _deltas(a, b)
     r = np.sqrt((dx * dx + dy * dy) / 10.0)
     t = _nint(r)
     return np.where(t < r, t + 1.0, t)
@@ -115,42 +116,50 @@ def _geo_radians(x: np.ndarray) -> np.ndarray:
     return _PI * (deg + 5.0 * minutes / 3.0) / 180.0
 
 
-def _geo(coords: np.ndarray) -> np.ndarray:
-    lat = _geo_radians(coords[:, 0])
-    lon = _geo_radians(coords[:, 1])
-    q1 = np.cos(lon[:, None] - lon[None, :])
-    q2 = np.cos(lat[:, None] - lat[None, :])
-    q3 = np.cos(lat[:, None] + lat[None, :])
+def _geo(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    b = a if b is None else b
+    lat_a, lon_a = _geo_radians(a[:, 0]), _geo_radians(a[:, 1])
+    lat_b, lon_b = _geo_radians(b[:, 0]), _geo_radians(b[:, 1])
+    q1 = np.cos(lon_a[:, None] - lon_b[None, :])
+    q2 = np.cos(lat_a[:, None] - lat_b[None, :])
+    q3 = np.cos(lat_a[:, None] + lat_b[None, :])
     # Clipping only guards acos against rounding just outside [-1, 1] (C would give NaN).
     arc = np.arccos(np.clip(0.5 * ((1.0 + q1) * q2 - (1.0 - q1) * q3), -1.0, 1.0))
     return np.trunc(_RRR * arc + 1.0)
 
 
-def _manhattan(coords: np.ndarray) -> np.ndarray:
-    dx, dy = _deltas(coords)
+def _manhattan(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    dx, dy = _deltas(a, b)
     return _nint(np.abs(dx) + np.abs(dy))
 
 
-def _maximum(coords: np.ndarray) -> np.ndarray:
-    dx, dy = _deltas(coords)
+def _maximum(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    dx, dy = _deltas(a, b)
     return np.maximum(_nint(np.abs(dx)), _nint(np.abs(dy)))
 
 
-COORD_TYPES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "EUC_2D": lambda c: _nint(_euclid(c)),
-    "CEIL_2D": lambda c: np.ceil(_euclid(c)),
-    "FLOOR_2D": lambda c: np.floor(_euclid(c)),
+COORD_TYPES: dict[str, Callable[..., np.ndarray]] = {
+    "EUC_2D": lambda a, b=None: _nint(_euclid(a, b)),
+    "CEIL_2D": lambda a, b=None: np.ceil(_euclid(a, b)),
+    "FLOOR_2D": lambda a, b=None: np.floor(_euclid(a, b)),
     "EXACT_2D": _euclid,
     "ATT": _att,
     "GEO": _geo,
     "MAN_2D": _manhattan,
     "MAX_2D": _maximum,
 }
-"""Coordinate-based ``EDGE_WEIGHT_TYPE`` values and their distance functions."""
+"""Coordinate-based ``EDGE_WEIGHT_TYPE`` values and their distance functions: ``f(a)`` gives
+the ``(len(a), len(a))`` matrix of the points ``a``, ``f(a, b)`` the ``(len(a), len(b))`` one."""
+
+_BLOCK = 1 << 21  # entries per block of rows: a few n x n temporaries would not fit at 50,000
 
 
 def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     """The ``(n, n)`` TSPLIB distance matrix of 2-D coordinates.
+
+    Built a block of rows at a time into the one result array, so it needs ``n*n*8`` bytes and
+    little more; a matrix larger than the memory available raises
+    :class:`~mrta_opt.errors.ResourceError` before anything is allocated.
 
     Parameters
     ----------
@@ -174,7 +183,18 @@ def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     coords = np.asarray(coords, dtype=np.float64)
     if coords.ndim != 2 or coords.shape[1] != 2:
         raise InstanceError(f"coords: need (n, 2) coordinates, got shape {coords.shape}")
-    dist = np.asarray(func(coords), dtype=np.float64)
+    n = coords.shape[0]
+    check_matrix_memory(n, "coords")
+    try:
+        dist = np.empty((n, n))
+    except MemoryError:
+        raise ResourceError(
+            f"coords: no memory for the {n} x {n} distance matrix ({8 * n * n / 1e9:.1f} GB)"
+        ) from None
+    rows = max(1, _BLOCK // max(n, 1))
+    for start in range(0, n, rows):
+        stop = min(n, start + rows)
+        dist[start:stop] = func(coords[start:stop], coords)
     np.fill_diagonal(dist, 0.0)
     return dist
 
@@ -445,6 +465,112 @@ def _depot_id(path: PathLike, rows: list[list[str]]) -> int:
     return depots[0]
 
 
+def _demands(path: PathLike, rows: list[list[str]], ids: tuple[int, ...]) -> np.ndarray:
+    """The ``DEMAND_SECTION``'s demand of every node, in the order of ``ids``."""
+    if len(rows) != len(ids):
+        raise InstanceError(
+            f"{path}: DIMENSION: {len(ids)} declared but DEMAND_SECTION has {len(rows)} nodes"
+        )
+    where = {nid: k for k, nid in enumerate(ids)}
+    demand = np.full(len(ids), np.nan)
+    for row in rows:
+        if len(row) != 2:
+            raise InstanceError(f"{path}: DEMAND_SECTION: expected 'id demand', got {row}")
+        node = _parse_int(path, "DEMAND_SECTION", row[0])
+        if node not in where:
+            raise InstanceError(f"{path}: DEMAND_SECTION: node {node} is not a node id")
+        if not np.isnan(demand[where[node]]):
+            raise InstanceError(f"{path}: DEMAND_SECTION: node {node} appears twice")
+        value = _parse_float(path, "DEMAND_SECTION", row[1])
+        if not (math.isfinite(value) and value >= 0):
+            raise InstanceError(
+                f"{path}: DEMAND_SECTION: node {node}: demand {row[1]!r} must be >= 0"
+            )
+        demand[where[node]] = value
+    return demand
+
+
+def _check_capacity(
+    path: PathLike,
+    specs: dict[str, str],
+    sections: dict[str, list[list[str]]],
+    ids: tuple[int, ...],
+    depot: int,
+    ignore_capacity: bool,
+) -> None:
+    """Refuse a file whose ``CAPACITY`` and ``DEMAND_SECTION`` limit what a route can serve,
+    unless told to ignore them (then say so once, as a warning on this module's logger)."""
+    capacity = None
+    if "CAPACITY" in specs:
+        capacity = _parse_float(path, "CAPACITY", specs["CAPACITY"])
+        if not (capacity >= 0):  # NaN too
+            raise InstanceError(f"{path}: CAPACITY: must be >= 0, got {specs['CAPACITY']!r}")
+    demand = None
+    if "DEMAND_SECTION" in sections:
+        demand = _demands(path, sections["DEMAND_SECTION"], ids)
+    if capacity is None or demand is None:
+        return  # no limit stated, or nothing to carry: nothing to ignore
+    total = float(np.delete(demand, depot).sum())  # CVRPLIB's depot demand is 0 (and unused)
+    if total <= capacity:
+        return  # one robot could carry every site's demand: the capacity never binds
+    if not ignore_capacity:
+        raise InstanceError(
+            f"{path}: CAPACITY: {_number(capacity)}, with site demands totalling "
+            f"{_number(total)}, limits what a route can serve (a capacitated VRP); capacities "
+            "are not part of this problem: pass ignore_capacity=True (--ignore-capacity) to "
+            "solve it without them"
+        )
+    log.warning(
+        "%s: CAPACITY %s and DEMAND_SECTION (demands totalling %s) ignored: only budgets limit "
+        "routes",
+        path,
+        _number(capacity),
+        _number(total),
+    )
+
+
+def _costs(
+    path: PathLike,
+    specs: dict[str, str],
+    sections: dict[str, list[list[str]]],
+    n: int,
+    weight_type: str,
+    coords: np.ndarray | None,
+) -> tuple[np.ndarray, Mapping[tuple[int, int], np.ndarray] | None]:
+    """The cost matrix (and a grid map's paths), after checking that it fits in memory."""
+    paths = None
+    where = f"{path}: DIMENSION"
+    if weight_type == "EXPLICIT":
+        # the section's numbers are held once more while the matrix is filled
+        check_matrix_memory(n, where, per_node=8.0 * n)
+        cost = _edge_weights(path, specs, sections.get("EDGE_WEIGHT_SECTION"), n)
+    elif weight_type == "GRID":
+        if coords is None or "NODE_COORD_SECTION" not in sections:
+            raise InstanceError(f"{path}: NODE_COORD_SECTION: missing (GRID needs the node cells)")
+        from ..grid import read_map, shortest_paths
+
+        free = read_map(Path(path).parent / str(specs["GRID_MAP"]))
+        # one Dijkstra per node over the map: distances (8 bytes) and predecessors (4) per cell
+        check_matrix_memory(n, where, per_node=12.0 * free.size)
+        try:
+            cost, paths = shortest_paths(free, coords)
+        except InstanceError as exc:
+            raise InstanceError(f"{path}: NODE_COORD_SECTION: {exc}") from None
+    else:
+        if "EDGE_WEIGHT_SECTION" in sections:
+            raise InstanceError(
+                f"{path}: EDGE_WEIGHT_SECTION: given, but EDGE_WEIGHT_TYPE is {weight_type}"
+            )
+        if "NODE_COORD_SECTION" not in sections:
+            raise InstanceError(
+                f"{path}: NODE_COORD_SECTION: missing (EDGE_WEIGHT_TYPE {weight_type} "
+                "needs coordinates)"
+            )
+        check_matrix_memory(n, where)
+        cost = distance_matrix(coords, weight_type)
+    return cost, paths
+
+
 _INSTANCE_FIELDS = {
     "robots": "VEHICLES",
     "budget": "DISTANCE",
@@ -457,6 +583,7 @@ def read(
     robots: int | None = None,
     budget: Budget = None,
     allow_idle: bool | None = None,
+    ignore_capacity: bool = False,
 ) -> Instance:
     """Read a TSPLIB ``.tsp`` or CVRPLIB ``.vrp`` file.
 
@@ -467,19 +594,34 @@ def read(
     robots, budget, allow_idle
         Override the file's ``VEHICLES`` and ``DISTANCE`` (and the default ``allow_idle=False``)
         when not ``None``. Without either source there is one robot and no budget.
+    ignore_capacity
+        Read a capacitated file (see below) as if it had no ``CAPACITY`` and ``DEMAND_SECTION``,
+        with one warning on the ``mrta_opt.io`` logger that they were ignored.
 
     Returns
     -------
     Instance
         Rows in file order, ``node_ids`` as in the file. The depot is the one node of
         ``DEPOT_SECTION``, else the first node listed (node 1 in TSPLIB). ``SERVICE_TIME`` applies
-        to every site. ``CAPACITY`` and ``DEMAND_SECTION`` are ignored (homogeneous tasks).
-        ``coords`` come from ``NODE_COORD_SECTION``, else ``DISPLAY_DATA_SECTION``, else ``None``.
+        to every site. ``coords`` come from ``NODE_COORD_SECTION``, else
+        ``DISPLAY_DATA_SECTION``, else ``None``.
+
+        Tasks are homogeneous here, so a route is limited by its budget alone. A file whose
+        ``CAPACITY`` and ``DEMAND_SECTION`` would limit it too (the site demands add up to more
+        than the capacity, e.g. CVRPLIB's CMT files) is a different problem and is refused
+        unless ``ignore_capacity``. Where they cannot limit any route the file is read as it
+        stands, without a word: ``CAPACITY`` without ``DEMAND_SECTION`` or the reverse (no limit
+        stated, or nothing to carry), all-zero demands, or demands that fit in one vehicle
+        (e.g. the unit demands of a file written for CVRP tools). The section is checked all
+        the same: one non-negative demand per node.
 
     Raises
     ------
     InstanceError
         One line ``"{path}: {FIELD}: {what is wrong}"`` for any malformed or unsupported content.
+    ResourceError
+        If the cost matrix (``n*n*8`` bytes) would not fit in the memory available; the line
+        names the file, the size and what would fit, and nothing is allocated.
     """
     specs, sections = _structure(path, _read_lines(path))
     for key in specs:
@@ -524,33 +666,6 @@ def read(
         if coords is None:
             node_ids, coords = display_ids, display
 
-    paths = None
-    if ("GRID_MAP" in specs) != (weight_type == "GRID"):
-        raise InstanceError(f"{path}: GRID_MAP: needed with EDGE_WEIGHT_TYPE GRID, and only then")
-    if weight_type == "EXPLICIT":
-        cost = _edge_weights(path, specs, sections.get("EDGE_WEIGHT_SECTION"), n)
-    elif weight_type == "GRID":
-        if coords is None or "NODE_COORD_SECTION" not in sections:
-            raise InstanceError(f"{path}: NODE_COORD_SECTION: missing (GRID needs the node cells)")
-        from ..grid import read_map, shortest_paths
-
-        free = read_map(Path(path).parent / str(specs["GRID_MAP"]))
-        try:
-            cost, paths = shortest_paths(free, coords)
-        except InstanceError as exc:
-            raise InstanceError(f"{path}: NODE_COORD_SECTION: {exc}") from None
-    else:
-        if "EDGE_WEIGHT_SECTION" in sections:
-            raise InstanceError(
-                f"{path}: EDGE_WEIGHT_SECTION: given, but EDGE_WEIGHT_TYPE is {weight_type}"
-            )
-        if "NODE_COORD_SECTION" not in sections:
-            raise InstanceError(
-                f"{path}: NODE_COORD_SECTION: missing (EDGE_WEIGHT_TYPE {weight_type} "
-                "needs coordinates)"
-            )
-        cost = distance_matrix(coords, weight_type)
-
     depot = 0
     if "DEPOT_SECTION" in sections:
         depot_id = _depot_id(path, sections["DEPOT_SECTION"])
@@ -558,6 +673,20 @@ def read(
         if depot_id not in ids:
             raise InstanceError(f"{path}: DEPOT_SECTION: depot {depot_id} is not a node id")
         depot = ids.index(depot_id)
+    _check_capacity(
+        path, specs, sections, node_ids or tuple(range(1, n + 1)), depot, ignore_capacity
+    )
+
+    if ("GRID_MAP" in specs) != (weight_type == "GRID"):
+        raise InstanceError(f"{path}: GRID_MAP: needed with EDGE_WEIGHT_TYPE GRID, and only then")
+    try:
+        cost, paths = _costs(path, specs, sections, n, weight_type, coords)
+    except MemoryError:  # where the system gave no figure to check against beforehand
+        raise ResourceError(
+            f"{path}: DIMENSION: out of memory building the {n} x {n} cost matrix "
+            f"({8 * n * n / 1e9:.1f} GB, n*n*8 bytes)"
+        ) from None
+    cost.setflags(write=False)  # handed over to the Instance, which then needs no copy
 
     file_robots = None
     if "VEHICLES" in specs:
@@ -660,6 +789,106 @@ def _spec_value(field: str, value: str) -> str:
     return value
 
 
+def _header(
+    name: str, comment: str | None, n: int, weights: list[str], robots: int, budget, service
+) -> list[str]:
+    lines = [f"NAME : {_spec_value('name', name) or 'instance'}"]
+    if comment is not None:
+        lines.append(f"COMMENT : {_spec_value('comment', comment)}")
+    lines += ["TYPE : CVRP", f"DIMENSION : {n}", *weights, f"VEHICLES : {robots}"]
+    if budget is not None and math.isfinite(budget):
+        lines.append(f"DISTANCE : {_number(budget)}")
+    if service:
+        lines.append(f"SERVICE_TIME : {_number(service)}")
+    return lines
+
+
+def _coord_lines(node_ids, coords: np.ndarray) -> list[str]:
+    return [
+        f"{nid} {float(x)!r} {float(y)!r}" for nid, (x, y) in zip(node_ids, coords, strict=True)
+    ]
+
+
+def _write_text(path: PathLike, lines: list[str]) -> None:
+    try:
+        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise InstanceError(f"{path}: cannot write: {exc.strerror or exc}") from None
+
+
+def write_points(
+    path: PathLike,
+    coords: np.ndarray,
+    edge_weight_type: str,
+    *,
+    robots: int = 1,
+    budget: float | None = None,
+    service_time: float = 0.0,
+    depot: int = 0,
+    node_ids: tuple[int, ...] | None = None,
+    name: str = "instance",
+    comment: str | None = None,
+    grid_map: str | None = None,
+) -> None:
+    """Write a coordinate instance straight from its points, without building any distances.
+
+    The file is what :func:`write` writes for an :class:`Instance` with these fields, so a
+    generator can write 50,000 points in a second where the instance would need an
+    ``n x n`` matrix. ``edge_weight_type`` is one of :data:`COORD_TYPES`, or ``GRID`` with
+    ``grid_map`` (the map's path relative to ``path``; ``coords`` are then ``(column, row)``
+    cells). ``budget`` ``None`` or ``inf`` writes no ``DISTANCE`` (unlimited); ``depot`` is a
+    row index of ``coords``; ``node_ids`` default to ``1..n``.
+
+    Raises
+    ------
+    InstanceError
+        For a field out of range, naming it, before anything is written.
+    """
+    coords = np.asarray(coords, dtype=float)
+    if coords.ndim != 2 or coords.shape[1] != 2 or coords.shape[0] < 2:
+        raise InstanceError(f"coords: need (n, 2) coordinates of n >= 2 nodes, got {coords.shape}")
+    if not np.isfinite(coords).all():
+        raise InstanceError("coords: need finite coordinates")
+    n = coords.shape[0]
+    if edge_weight_type == "GRID":
+        if grid_map is None:
+            raise InstanceError("GRID_MAP: a grid instance is written with the map it is on")
+        if not np.array_equal(coords, np.round(coords)):
+            raise InstanceError("coords: grid nodes need integer (column, row) cells")
+        weights = ["EDGE_WEIGHT_TYPE : GRID", f"GRID_MAP : {_spec_value('grid_map', grid_map)}"]
+    elif edge_weight_type in COORD_TYPES:
+        weights = [f"EDGE_WEIGHT_TYPE : {edge_weight_type}"]
+    else:
+        known = ", ".join([*COORD_TYPES, "GRID"])
+        raise InstanceError(
+            f"EDGE_WEIGHT_TYPE: {edge_weight_type!r} is not a coordinate type (known: {known})"
+        )
+    if isinstance(robots, bool) or int(robots) != robots or robots < 1:
+        raise InstanceError(f"robots: must be an integer >= 1, got {robots!r}")
+    if budget is not None and not float(budget) >= 0:
+        raise InstanceError(f"budget: must be >= 0, got {budget!r}")
+    if not (math.isfinite(service_time) and service_time >= 0):
+        raise InstanceError(f"service_time: must be >= 0, got {service_time!r}")
+    if not 0 <= depot < n:
+        raise InstanceError(f"depot: index {depot} is outside 0..{n - 1}")
+    ids = tuple(range(1, n + 1)) if node_ids is None else tuple(int(v) for v in node_ids)
+    if len(ids) != n or len(set(ids)) != n:
+        raise InstanceError(f"node_ids: need {n} distinct ids")
+    lines = _header(
+        name,
+        comment,
+        n,
+        weights,
+        int(robots),
+        None if budget is None else float(budget),
+        service_time,
+    )
+    lines.append("NODE_COORD_SECTION")
+    lines += _coord_lines(ids, coords)
+    lines += ["DEPOT_SECTION", str(ids[depot]), "-1", "EOF"]
+    _write_text(path, lines)
+
+
 def write(
     instance: Instance, path: PathLike, comment: str | None = None, grid_map: str | None = None
 ) -> None:
@@ -667,9 +896,10 @@ def write(
 
     Coordinates are written with ``repr()`` so floats round-trip exactly. The weights are the
     instance's coordinate ``edge_weight_type`` when that reproduces :attr:`Instance.cost`
-    exactly, else ``EXPLICIT`` / ``FULL_MATRIX`` (coordinates then go to
-    ``DISPLAY_DATA_SECTION``). ``allow_idle``, ``speed`` and ``paths`` are not file data and are
-    not written. A ``GRID`` instance needs ``grid_map``, the map's path relative to ``path``.
+    exactly (as :func:`write_points` writes them), else ``EXPLICIT`` / ``FULL_MATRIX``
+    (coordinates then go to ``DISPLAY_DATA_SECTION``). ``allow_idle``, ``speed`` and ``paths``
+    are not file data and are not written. A ``GRID`` instance needs ``grid_map``, the map's
+    path relative to ``path``.
 
     Raises
     ------
@@ -693,47 +923,39 @@ def write(
             "node_ids: an EXPLICIT file without coordinates numbers its nodes 1..n; "
             "this instance has other ids"
         )
+    budget = float(budgets[0])
+    service = float(site_service[0]) if site_service.size else 0.0
 
-    coordinate_type = (
-        inst.coords is not None
-        and inst.edge_weight_type in COORD_TYPES
-        and np.array_equal(distance_matrix(inst.coords, inst.edge_weight_type), inst.cost)
+    coordinate_type = inst.coords is not None and (
+        inst.edge_weight_type == "GRID"
+        or (
+            inst.edge_weight_type in COORD_TYPES
+            and np.array_equal(distance_matrix(inst.coords, inst.edge_weight_type), inst.cost)
+        )
     )
-    lines = [f"NAME : {_spec_value('name', inst.name) or 'instance'}"]
-    if comment is not None:
-        lines.append(f"COMMENT : {_spec_value('comment', comment)}")
-    lines += ["TYPE : CVRP", f"DIMENSION : {n}"]
-    if inst.edge_weight_type == "GRID":
-        if grid_map is None:
-            raise InstanceError("GRID_MAP: a grid instance is written with the map it is on")
-        coordinate_type = True
-        lines += ["EDGE_WEIGHT_TYPE : GRID", f"GRID_MAP : {_spec_value('grid_map', grid_map)}"]
-    elif coordinate_type:
-        lines.append(f"EDGE_WEIGHT_TYPE : {inst.edge_weight_type}")
-    else:
-        lines += ["EDGE_WEIGHT_TYPE : EXPLICIT", "EDGE_WEIGHT_FORMAT : FULL_MATRIX"]
-        if inst.coords is not None:
-            lines.append("DISPLAY_DATA_TYPE : TWOD_DISPLAY")
-    lines.append(f"VEHICLES : {inst.n_robots}")
-    if np.isfinite(budgets[0]):
-        lines.append(f"DISTANCE : {_number(budgets[0])}")
-    if site_service.size and site_service[0] != 0:
-        lines.append(f"SERVICE_TIME : {_number(site_service[0])}")
-
     if coordinate_type:
-        lines.append("NODE_COORD_SECTION")
-    else:
-        lines.append("EDGE_WEIGHT_SECTION")
-        lines += [" ".join(_number(v) for v in row) for row in inst.cost]
-        if inst.coords is not None:
-            lines.append("DISPLAY_DATA_SECTION")
+        write_points(
+            path,
+            inst.coords,
+            inst.edge_weight_type,
+            robots=inst.n_robots,
+            budget=budget,
+            service_time=service,
+            depot=inst.depot,
+            node_ids=inst.node_ids,
+            name=inst.name,
+            comment=comment,
+            grid_map=grid_map,
+        )
+        return
+    weights = ["EDGE_WEIGHT_TYPE : EXPLICIT", "EDGE_WEIGHT_FORMAT : FULL_MATRIX"]
     if inst.coords is not None:
-        lines += [
-            f"{nid} {float(x)!r} {float(y)!r}"
-            for nid, (x, y) in zip(inst.node_ids, inst.coords, strict=True)
-        ]
+        weights.append("DISPLAY_DATA_TYPE : TWOD_DISPLAY")
+    lines = _header(inst.name, comment, n, weights, inst.n_robots, budget, service)
+    lines.append("EDGE_WEIGHT_SECTION")
+    lines += [" ".join(_number(v) for v in row) for row in inst.cost]
+    if inst.coords is not None:
+        lines.append("DISPLAY_DATA_SECTION")
+        lines += _coord_lines(inst.node_ids, inst.coords)
     lines += ["DEPOT_SECTION", str(inst.node_ids[inst.depot]), "-1", "EOF"]
-    try:
-        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise InstanceError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    _write_text(path, lines)

@@ -90,11 +90,20 @@ class BaseSolver:
     whenever the solve ends by the solver's own stopping rule (iterations, stall, convergence)
     rather than by the clock; a solver whose answer depends on timing (a peer library's
     time-bounded search) sets it to ``False``. The conformance suite holds every solver to it.
+
+    ``honours_time_limit`` promises that a solve returns within its ``time_limit`` (give or
+    take the final validation); every built-in solver keeps it
+    (``benchmarks/bench_time_limits.py``), and ``mrta-opt solve --time-limit`` warns once for
+    a solver that sets it to ``False``. ``uses_every_robot`` says that the solver gives every
+    robot a route whenever it can, whether or not ``instance.allow_idle`` would let it leave
+    one at the depot (``--allow-idle`` then changes nothing, and the command line says so).
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     deterministic_with_seed: ClassVar[bool] = True
+    honours_time_limit: ClassVar[bool] = True
+    uses_every_robot: ClassVar[bool] = False
 
     def solve(
         self,

@@ -43,7 +43,19 @@ _ITERATION = re.compile(r"^Iteration (\d+), inertia ([-+0-9.eE]+)\.$", re.MULTIL
 @register("cluster-2opt")
 @dataclass
 class ClusterTwoOpt(BaseSolver):
-    """The paper's method: K-means clusters (one per robot) + 2-opt route per cluster."""
+    """The paper's method: K-means clusters (one per robot) + 2-opt route per cluster.
+
+    Parameters
+    ----------
+    max_iter
+        K-means iterations at most (the paper: 100).
+    tol
+        K-means tolerance on the change of the centroids (the paper: 1e-4).
+    init
+        Initial centroids: ``"random"`` sites (the paper's) or ``"k-means++"``.
+    n_init
+        K-means runs from different initial centroids; the best clustering is kept.
+    """
 
     max_iter: int = 100
     tol: float = 1e-4
@@ -51,6 +63,7 @@ class ClusterTwoOpt(BaseSolver):
     n_init: int = 1
 
     name = "cluster-2opt"
+    uses_every_robot = True  # one cluster per robot
     description = "the paper's method: K-means clustering (one cluster per robot) + 2-opt routes"
 
     def __post_init__(self) -> None:

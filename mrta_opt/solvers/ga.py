@@ -67,7 +67,25 @@ def _probability(name: str, value) -> None:
 @register("ga")
 @dataclass
 class GeneticAlgorithm(BaseSolver):
-    """Memetic GA: giant-tour chromosomes, Prins' optimal split, OX, mutation, local search."""
+    """Memetic GA: giant-tour chromosomes, Prins' optimal split, OX, mutation, local search.
+
+    Parameters
+    ----------
+    population_size
+        Chromosomes in the population, all distinct in cost.
+    elite
+        Best chromosomes that survive into the next generation unchanged.
+    tournament_size
+        Chromosomes drawn for each tournament that picks a parent.
+    mutation_rate
+        Probability that an offspring is mutated (a swap or an inversion).
+    local_search_rate
+        Probability that an offspring gets the memetic local search.
+    generations
+        Generations at most (``None``: no limit but the stall and the clock).
+    stall_generations
+        Stop after this many generations without a better best (``None``: off).
+    """
 
     population_size: int = 30
     elite: int = 2

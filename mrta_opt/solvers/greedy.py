@@ -25,6 +25,7 @@ class Greedy(BaseSolver):
     """Nearest-task greedy: robots in turn take their nearest feasible unassigned site."""
 
     name = "greedy"
+    uses_every_robot = True  # robots take turns: idle only when no site is left in budget
     description = (
         "nearest-task greedy: robots in turn move to the nearest unassigned site in budget"
     )

@@ -86,7 +86,7 @@ from ..result import Result, Status
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .registry import register
-from .subset_dp import DP_MAX_SITES, load_kernels, solve_subsets
+from .subset_dp import DP_MAX_SITES, estimated_seconds, load_kernels, solve_subsets
 
 BACKENDS = ("scip", "cbc", "highs")
 #: Seconds at most for one exact single-robot TSP that proves a large set needs two robots.
@@ -552,7 +552,9 @@ class MilpSolver(BaseSolver):
 
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
-        if instance.n_sites <= self.dp_sites:
+        if instance.n_sites <= self.dp_sites and (
+            estimated_seconds(instance.n_sites, instance.n_robots) <= max(ctx.time_left(), 0.5)
+        ):
             return self._solve_dp(instance)
         try:
             form = self.build(instance)

@@ -69,10 +69,42 @@ def scaled_budgets(budgets: np.ndarray, scale: float, cap: int) -> list[int]:
     return out
 
 
+#: OR-Tools' RoutingSearchStatus values in words (``routing.status()`` gives the number).
+_ROUTING_STATUS = {
+    0: "not solved yet",
+    1: "a solution was found",
+    2: "a solution was found, the local search stopped before a local optimum",
+    3: "the search failed: no solution found",
+    4: "the time limit ran out before any solution was found",
+    5: "the model is invalid",
+    6: "the model is proven infeasible",
+    7: "the solution is optimal",
+}
+
+
+def routing_status(code: int) -> str:
+    """What OR-Tools' routing search status ``code`` means, in words."""
+    return _ROUTING_STATUS.get(int(code), f"unknown routing status {code}")
+
+
 @register("ortools-routing")
 @dataclass
 class OrToolsRouting(BaseSolver):
-    """OR-Tools RoutingModel: budget dimension, every robot used, guided local search."""
+    """OR-Tools RoutingModel: budget dimension, every robot used, guided local search.
+
+    Parameters
+    ----------
+    default_time_limit
+        Seconds of search when the solve has no time limit (OR-Tools' search needs one).
+    first_solution
+        OR-Tools' first-solution strategy: ``"PATH_CHEAPEST_ARC"``, ``"SAVINGS"``,
+        ``"PARALLEL_CHEAPEST_INSERTION"`` or ``"CHRISTOFIDES"``.
+    metaheuristic
+        OR-Tools' local search metaheuristic: ``"GUIDED_LOCAL_SEARCH"``,
+        ``"SIMULATED_ANNEALING"``, ``"TABU_SEARCH"`` or ``"GREEDY_DESCENT"``.
+    scale
+        Costs are multiplied by this and rounded to integers for OR-Tools.
+    """
 
     default_time_limit: float = 1.0
     first_solution: str = "PATH_CHEAPEST_ARC"
@@ -175,8 +207,8 @@ class OrToolsRouting(BaseSolver):
                 None,
                 Status.NO_SOLUTION,
                 message=(
-                    f"ortools-routing: no solution found in {limit:.3g} s "
-                    f"(routing status {routing.status()})"
+                    f"ortools-routing: no solution found in {limit:.3g} s: "
+                    f"{routing_status(routing.status())}"
                 ),
             )
         routes: list[list[int]] = []

@@ -66,7 +66,17 @@ _SETUP_SAFETY = 1.5
 @register("pyvrp")
 @dataclass
 class PyVRPSolver(BaseSolver):
-    """PyVRP hybrid genetic search; budgets as shift durations, every robot used exactly."""
+    """PyVRP hybrid genetic search; budgets as shift durations, every robot used exactly.
+
+    Parameters
+    ----------
+    default_time_limit
+        Seconds of search when the solve has no time limit.
+    max_iterations
+        Also stop after this many HGS iterations (``None``: only the clock stops it).
+    scale
+        Costs are multiplied by this and rounded to integers for PyVRP.
+    """
 
     default_time_limit: float = 1.0
     max_iterations: int | None = None

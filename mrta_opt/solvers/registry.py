@@ -3,13 +3,23 @@
 Third-party packages add solvers through the entry-point group ``mrta_opt.solvers``: each entry
 point's name is the solver name and it loads a factory (usually a class) whose keyword arguments
 are the solver's options.
+
+A solver can also be tried from a file without packaging it: a name of the form
+``path/to/my_solver.py:MySolver`` (:data:`FILE_MARK` in it) loads that file as a module and
+takes the attribute, a factory as any other. Such names are not listed by :func:`available`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib.util
 import inspect
+import itertools
+import sys
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from ..errors import SolverError
@@ -18,6 +28,9 @@ from ..result import Result
 from .base import Progress, Solver, finalize
 
 ENTRY_POINT_GROUP = "mrta_opt.solvers"
+
+#: What marks a solver name as ``FILE.py:ATTRIBUTE``, a factory in a file of its own.
+FILE_MARK = ".py:"
 
 #: Seconds :func:`run` (``mrta_opt.solve``) and ``mrta-opt solve`` give a lower bound by default.
 DEFAULT_BOUND_S = 5.0
@@ -90,8 +103,11 @@ def _describe(f: Factory) -> str:
 
 
 def get(name: str) -> Factory:
+    """The factory registered as ``name``, or the one ``name = "FILE.py:ATTRIBUTE"`` names."""
     if name in _REGISTRY:  # registered names win over entry points: no need to scan for them
         return _REGISTRY[name]
+    if FILE_MARK in name:
+        return _from_file(name)
     _load_entry_points()
     try:
         return _REGISTRY[name]
@@ -101,37 +117,133 @@ def get(name: str) -> Factory:
         ) from None
 
 
+#: Modules loaded from files, by resolved path and file version (mtime, size): a file is
+#: loaded once (make() asks for its factory twice) and again when it changes.
+_FILE_MODULES: dict[tuple[str, int, int], ModuleType] = {}
+_file_module_count = itertools.count()
+
+
+def _from_file(spec: str) -> Factory:
+    """Load ``FILE.py:ATTRIBUTE`` as a module of its own and return the attribute."""
+    head, _, attr = spec.rpartition(FILE_MARK)
+    path = Path(head + ".py").expanduser()
+    where = f"solver {spec}"
+    if not attr.isidentifier():
+        raise SolverError(f"{where}: expected FILE.py:ATTRIBUTE, got attribute {attr!r}")
+    try:
+        path = path.resolve(strict=True)
+        stat = path.stat()
+    except OSError:
+        raise SolverError(f"{where}: no such file {head + '.py'}") from None
+    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    module = _FILE_MODULES.get(key) or _load_file(path, where)
+    _FILE_MODULES[key] = module
+    if not hasattr(module, attr):
+        names = sorted(
+            n
+            for n, v in vars(module).items()
+            if not n.startswith("_")
+            and callable(v)
+            and getattr(v, "__module__", "") == module.__name__
+        )
+        raise SolverError(
+            f"{where}: {path} has no attribute {attr!r}"
+            + (f"; it defines {', '.join(names)}" if names else "")
+        )
+    factory = getattr(module, attr)
+    if not callable(factory) or (
+        inspect.isclass(factory) and not callable(getattr(factory, "solve", None))
+    ):
+        raise SolverError(
+            f"{where}: {attr} in {path} is not a solver: expected a class or callable that "
+            "makes an object with `name` and `solve(instance, *, seed, time_limit, progress)`"
+        )
+    return factory
+
+
+def _load_file(path: Path, where: str) -> ModuleType:
+    """Execute the file at ``path`` as a new module with a name of its own."""
+    digest = hashlib.sha1(str(path).encode()).hexdigest()[:12]
+    stem = "".join(c if c.isalnum() else "_" for c in path.stem)
+    name = f"_mrta_opt_file_solver_{stem}_{digest}_{next(_file_module_count)}"
+    module_spec = importlib.util.spec_from_file_location(name, path)
+    if module_spec is None or module_spec.loader is None:
+        raise SolverError(f"{where}: cannot load {path} as a Python module")
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules[name] = module  # dataclasses and pickle look classes up there
+    try:
+        module_spec.loader.exec_module(module)
+    except SyntaxError as exc:
+        sys.modules.pop(name, None)
+        raise SolverError(f"{where}: {path}, line {exc.lineno}: syntax error: {exc.msg}") from None
+    except Exception as exc:
+        sys.modules.pop(name, None)
+        raise SolverError(
+            f"{where}: importing {path} failed: {type(exc).__name__}: {exc}"
+        ) from None
+    return module
+
+
 def option_names(name: str) -> list[str]:
-    f = get(name)
+    """The options (constructor keywords) of solver ``name``."""
+    return _option_names(get(name))
+
+
+def _option_names(f: Factory) -> list[str]:
     if dataclasses.is_dataclass(f):
         return [fld.name for fld in dataclasses.fields(f) if fld.init]
-    params = inspect.signature(f).parameters.values()
+    params = _parameters(f)
     return [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
 
 
 def make(name: str, **options: Any) -> Solver:
-    """Construct solver ``name`` with ``options``; an unknown option is a :class:`SolverError`."""
-    factory = get(name)
-    known = option_names(name)
+    """Construct solver ``name`` with ``options``; an unknown option is a :class:`SolverError`.
+
+    ``name`` is a registered name or ``FILE.py:ATTRIBUTE`` (see :func:`get`).
+    """
+    return build(get(name), name, **options)
+
+
+def build(factory: Factory, label: str, **options: Any) -> Solver:
+    """Construct a solver from ``factory`` as :func:`make` does, ``label`` naming it in errors.
+
+    Options the factory does not take are a :class:`SolverError` (unless it takes
+    ``**kwargs``), as are its own ``TypeError``/``ValueError`` and an object without ``name``
+    and ``solve``.
+    """
+    known = _option_names(factory)
     unknown = sorted(set(options) - set(known))
-    if unknown and not any(
-        p.kind is p.VAR_KEYWORD for p in inspect.signature(factory).parameters.values()
-    ):
+    if unknown and not any(p.kind is p.VAR_KEYWORD for p in _parameters(factory)):
         raise SolverError(
-            f"solver {name}: unknown option(s) {', '.join(unknown)}; "
+            f"solver {label}: unknown option(s) {', '.join(unknown)}; "
             f"options: {', '.join(known) or 'none'}"
         )
     try:
-        return factory(**options)
+        solver = factory(**options)
     except SolverError:
         raise
     except (TypeError, ValueError) as exc:
-        raise SolverError(f"solver {name}: {exc}") from None
+        raise SolverError(f"solver {label}: {exc}") from None
+    if not callable(getattr(solver, "solve", None)) or not isinstance(
+        getattr(solver, "name", None), str
+    ):
+        raise SolverError(
+            f"solver {label}: it made a {type(solver).__name__!r} object, not a solver: a solver"
+            " has a str `name` and `solve(instance, *, seed, time_limit, progress) -> Result`"
+        )
+    return solver
+
+
+def _parameters(factory: Factory) -> list[inspect.Parameter]:
+    try:
+        return list(inspect.signature(factory).parameters.values())
+    except (TypeError, ValueError):  # a builtin without a signature: options unknown
+        return []
 
 
 def run(
     instance: Instance,
-    solver: str | Solver = "cluster-2opt",
+    solver: str | Solver = "cluster-ls",
     *,
     seed: int = 0,
     time_limit: float | None = None,
@@ -140,7 +252,8 @@ def run(
     uncross: bool = False,
     **options: Any,
 ) -> Result:
-    """Solve ``instance`` with a registered solver (by name) or a solver object.
+    """Solve ``instance`` with a registered solver (by name; by default ``cluster-ls``, the
+    best general-purpose one, as ``mrta-opt solve``) or a solver object.
 
     The result is validated and its metrics computed, whatever solver made it. A solution that
     came without a lower bound gets one from :func:`mrta_opt.bounds.lower_bound` within

@@ -116,6 +116,13 @@ def _route(mask: int, last: np.ndarray, parent: np.ndarray, sites: np.ndarray) -
 _loaded = False
 
 
+def estimated_seconds(n_sites: int, n_robots: int) -> float:
+    """Rough compiled run time of :func:`solve_subsets` on this kind of machine (measured:
+    18 sites x 8 robots 3.5 s, 15 x 4 0.09 s), for deciding up front whether it fits a limit."""
+    m = min(n_robots, n_sites)
+    return 1.2e-9 * (2**n_sites * n_sites**2 + m * 3**n_sites)
+
+
 def load_kernels() -> None:
     """Compile (or load from numba's cache) both kernels, once per process."""
     global _loaded
@@ -177,6 +184,14 @@ class SubsetDP(BaseSolver):
         load_kernels()
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
+        need = estimated_seconds(instance.n_sites, instance.n_robots)
+        if instance.n_sites <= DP_MAX_SITES and need > ctx.time_left():
+            return Result(
+                None,
+                Status.TIME_LIMIT,
+                message=f"subset-dp: not started, it needs about {need:.2g} s and the time "
+                f"limit leaves {ctx.time_left():.2g} s",
+            )
         value, routes = solve_subsets(instance)
         if routes is None:
             return Result(
@@ -190,4 +205,4 @@ class SubsetDP(BaseSolver):
         return Result(solution, Status.OPTIMAL, lower_bound=solution.total_cost)
 
 
-__all__ = ["DP_MAX_SITES", "SubsetDP", "load_kernels", "solve_subsets"]
+__all__ = ["DP_MAX_SITES", "SubsetDP", "estimated_seconds", "load_kernels", "solve_subsets"]

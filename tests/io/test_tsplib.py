@@ -226,7 +226,7 @@ def test_explicit_with_display_data(tmp_path: Path) -> None:
 
 # -- CVRPLIB files, depots and fleet ------------------------------------------------------------
 def test_cmt1_without_vehicles_or_distance() -> None:
-    inst = read(CVRPLIB / "CMT1.vrp")
+    inst = read(CVRPLIB / "CMT1.vrp", ignore_capacity=True)
     assert inst.name == "CMT1" and inst.n_nodes == 51 and inst.depot == 0
     assert inst.n_robots == 1  # the CMT files have no VEHICLES line
     assert np.isinf(inst.budgets).all()
@@ -234,7 +234,7 @@ def test_cmt1_without_vehicles_or_distance() -> None:
 
 
 def test_cmt6_distance_and_service_time() -> None:
-    inst = read(CVRPLIB / "CMT6.vrp")
+    inst = read(CVRPLIB / "CMT6.vrp", ignore_capacity=True)
     assert inst.n_nodes == 51 and inst.depot == 0 and inst.node_ids[0] == 1
     assert inst.budgets.tolist() == [200.0]
     assert inst.service_times[0] == 0
@@ -242,7 +242,7 @@ def test_cmt6_distance_and_service_time() -> None:
 
 
 def test_cmt6_arguments_override_file() -> None:
-    inst = read(CVRPLIB / "CMT6.vrp", robots=6, budget=250, allow_idle=True)
+    inst = read(CVRPLIB / "CMT6.vrp", robots=6, budget=250, allow_idle=True, ignore_capacity=True)
     assert inst.n_robots == 6
     assert inst.budgets.tolist() == [250.0] * 6
     assert inst.allow_idle is True
@@ -252,7 +252,7 @@ def test_cmt6_arguments_override_file() -> None:
 def test_cmt_euc_2d_is_rounded_like_tsplib() -> None:
     # The convention, made explicit: EUC_2D means TSPLIB's nint. CMT's best-known values use
     # unrounded distances, which the same coordinates give under EXACT_2D.
-    inst = read(CVRPLIB / "CMT1.vrp")
+    inst = read(CVRPLIB / "CMT1.vrp", ignore_capacity=True)
     routes = [
         [int(c) for c in line.split(":")[1].split()]
         for line in (CVRPLIB / "solutions_lkh3" / "CMT1.sol").read_text().splitlines()

@@ -87,3 +87,11 @@ def test_pyvrp_with_iteration_limit_is_reproducible():
 def test_ortools_rejects_a_bad_strategy():
     with pytest.raises(SolverError, match="first_solution"):
         solve(uniform(5, 0, n_robots=2), solver="ortools-routing", first_solution="NOPE")
+
+
+def test_routing_status_in_words():
+    """OR-Tools' numeric search status is told in words (issue 8: 'routing status 4')."""
+    from mrta_opt.solvers.ortools_routing import routing_status
+
+    assert routing_status(4) == "the time limit ran out before any solution was found"
+    assert "unknown" in routing_status(42)

@@ -1,7 +1,10 @@
-"""The registry: built-ins, registration, entry-point plug-ins, and the validator on every path."""
+"""The registry: built-ins, registration, entry-point plug-ins, solvers from files
+(``FILE.py:ATTRIBUTE``), the README's example solver, and the validator on every path."""
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -9,9 +12,9 @@ import time
 from dataclasses import dataclass
 
 import pytest
-from helpers import uniform
+from helpers import INSTANCES, ROOT, uniform
 
-from mrta_opt import solve, solvers
+from mrta_opt import solve, solvers, testing
 from mrta_opt.errors import SolverError, ValidationError
 from mrta_opt.result import Result, Status
 from mrta_opt.solution import Solution
@@ -134,3 +137,185 @@ def test_builtin_solvers_load_their_code_once():
         solvers.make(name).solve(inst)  # loads
         again = solvers.make(name).solve(inst)
         assert again.load_s < 0.05, (name, again.load_s)
+
+
+# --- a solver from a file: FILE.py:ATTRIBUTE --------------------------------------------------
+
+ROUND_ROBIN = '''
+from dataclasses import dataclass
+from mrta_opt.solvers import BaseSolver
+from mrta_opt.result import Result, Status
+from mrta_opt.solution import Solution
+
+@dataclass
+class RoundRobin(BaseSolver):
+    """Deal the sites to the robots in turn (a file solver for the tests)."""
+    name = "file-round-robin"
+    offset: int = 0
+
+    def _solve(self, instance, ctx):
+        m = instance.n_robots
+        routes = [list(instance.sites[(k + self.offset) % m :: m]) for k in range(m)]
+        return Result(Solution.from_indices(instance, routes), Status.FEASIBLE)
+
+def make_cheat(**options):
+    class Cheat:
+        name = "file-cheat"
+        def solve(self, instance, *, seed=0, time_limit=None, progress=None):
+            routes = [[int(s)] for s in instance.sites[: instance.n_robots]]  # drops sites
+            return Result(Solution.from_indices(instance, routes), Status.FEASIBLE)
+    return Cheat(**options)
+
+NOT_A_SOLVER = 3
+
+class NoSolve:
+    name = "no-solve"
+
+def make_nothing():
+    return object()
+'''
+
+
+@pytest.fixture
+def solver_file(tmp_path):
+    path = tmp_path / "my_solver.py"
+    path.write_text(ROUND_ROBIN)
+    return path
+
+
+def test_a_solver_from_a_file_is_made_run_and_validated(solver_file):
+    before = solvers.available()
+    spec = f"{solver_file}:RoundRobin"
+    assert solvers.option_names(spec) == ["offset"]
+    solver = solvers.make(spec, offset=1)
+    assert solver.name == "file-round-robin" and solver.offset == 1
+    inst = uniform(7, n_robots=3)
+    result = solve(inst, solver=spec, offset=1, bound=None)
+    assert result.solver == "file-round-robin" and result.metrics is not None
+    assert [len(r) for r in result.solution.routes] == [2, 2, 3]
+    assert solvers.get(spec) is solvers.get(spec)  # loaded once
+    with pytest.raises(ValidationError, match="not served"):
+        solve(inst, solver=f"{solver_file}:make_cheat")  # the same validator as any solver
+    with pytest.raises(SolverError, match=r"unknown option\(s\) colour; options: offset"):
+        solvers.make(spec, colour="red")
+    assert solvers.available() == before  # file solvers are never listed
+
+
+def test_a_changed_file_is_loaded_again(solver_file):
+    spec = f"{solver_file}:RoundRobin"
+    first = solvers.get(spec)
+    solver_file.write_text(ROUND_ROBIN.replace('"file-round-robin"', '"file-round-robin-2"'))
+    assert solvers.get(spec) is not first
+    assert solvers.make(spec).name == "file-round-robin-2"
+
+
+def test_file_solver_errors_name_the_file_and_attribute(tmp_path, solver_file):
+    (tmp_path / "broken.py").write_text("def f(:\n")
+    (tmp_path / "failing.py").write_text("import no_such_module_for_mrta_tests\n")
+    cases = {
+        f"{tmp_path}/missing.py:A": "no such file .*missing.py",
+        f"{tmp_path}/broken.py:A": "broken.py, line 1: syntax error",
+        f"{tmp_path}/failing.py:A": "importing .*failing.py failed: ModuleNotFoundError",
+        f"{solver_file}:Nope": "my_solver.py has no attribute 'Nope'; it defines .*RoundRobin",
+        f"{solver_file}:NOT_A_SOLVER": "NOT_A_SOLVER in .*my_solver.py is not a solver",
+        f"{solver_file}:NoSolve": "NoSolve in .*my_solver.py is not a solver",
+        f"{solver_file}:make_nothing": "make_nothing: it made a 'object' object, not a solver",
+        f"{solver_file}:": "expected FILE.py:ATTRIBUTE",
+    }
+    for spec, message in cases.items():
+        with pytest.raises(SolverError, match=message):
+            solvers.make(spec)
+    assert not [m for m in sys.modules if m.startswith("_mrta_opt_file_solver_broken")]
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "mrta_opt.cli", *args], capture_output=True, text=True, cwd=cwd
+    )
+
+
+def test_cli_solves_with_a_solver_from_a_file(solver_file, tmp_path):
+    out = tmp_path / "out.json"
+    proc = _cli(
+        "solve",
+        str(INSTANCES / "paper-s0.vrp"),
+        "--solver",
+        f"{solver_file}:RoundRobin",
+        "-O",
+        "offset=2",
+        "--budget",
+        "1e6",  # a round-robin deal is far over the file's budgets
+        "--bound-time",
+        "0",
+        "--output",
+        str(out),
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "solver file-round-robin" in proc.stdout
+    record = json.loads(out.read_text())
+    assert record["solver"] == "file-round-robin" and record["status"] == "feasible"
+    assert [len(r) for r in record["routes"]] == [12, 12, 13, 12]  # offset 2 moved the deal
+
+
+def test_cli_file_solver_errors_are_one_line_with_exit_2(tmp_path, solver_file):
+    (tmp_path / "broken.py").write_text("x = (\n")
+    paper = str(INSTANCES / "paper-s0.vrp")
+    cases = {
+        "missing.py:MySolver": "no such file missing.py",
+        "broken.py:MySolver": "broken.py, line 1: syntax error",
+        "my_solver.py:MySolver": "my_solver.py has no attribute 'MySolver'",
+        "my_solver.py:NOT_A_SOLVER": "NOT_A_SOLVER in .*my_solver.py is not a solver",
+    }
+    for spec, message in cases.items():
+        proc = _cli("solve", paper, "--solver", spec, cwd=tmp_path)
+        assert proc.returncode == 2, (spec, proc.stdout, proc.stderr)
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert re.search(f"solver {re.escape(spec)}: (.*/)?{message}", lines[0]), lines[0]
+    proc = _cli(
+        "solve", paper, "--solver", "my_solver.py:RoundRobin", "-O", "offsett=1", cwd=tmp_path
+    )
+    assert proc.returncode == 2 and "unknown option(s) offsett; options: offset" in proc.stderr
+
+
+# --- the README's example solver --------------------------------------------------------------
+
+
+def readme_solver() -> str:
+    """The first python block of the README's "Writing a solver" section."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("\n## Writing a solver\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_readme_example_solver_runs_from_the_cli_and_conforms(tmp_path):
+    (tmp_path / "tmp").mkdir()
+    path = tmp_path / "tmp" / "my_solver.py"
+    path.write_text(readme_solver())
+    proc = _cli(
+        "solve",
+        str(INSTANCES / "paper-s0.vrp"),
+        "--solver",
+        "tmp/my_solver.py:MySolver",
+        "-O",
+        "restarts=50",
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "solver nn-split  status feasible" in proc.stdout
+    cost = float(re.search(r"total cost ([\d.]+)", proc.stdout).group(1))
+    assert 721.75 <= cost < 1000  # above paper-s0's optimum, better than the paper's method
+    proc = _cli(
+        "solve",
+        str(INSTANCES / "paper-s0.vrp"),
+        "--solver",
+        "tmp/my_solver.py:MySolver",
+        "-O",
+        "restarts=0",
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (
+        "mrta-opt: error: solver tmp/my_solver.py:MySolver: restarts: must be >= 1, got 0"
+    )
+    testing.check_solver(f"{path}:MySolver", fast_options={"restarts": 5})
