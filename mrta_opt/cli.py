@@ -204,8 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         parents=[talk],
     )
-    g.add_argument("--sites", type=int, default=49)
-    g.add_argument("--robots", type=int, default=4)
+    g.add_argument("--sites", type=int, default=49, help="number of sites, depot excluded")
+    g.add_argument("--robots", type=int, default=4, help="number of robots")
     g.add_argument(
         "--budget",
         type=float,
@@ -214,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--size", type=float, default=100.0, help="side of the square")
     g.add_argument("--map", help="put the depot and sites on free cells of this MovingAI map")
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--seed", type=int, default=0, help="seed of the drawn points")
     g.add_argument("-o", "--output", required=True, help="the .vrp file to write")
     return parser
 
@@ -395,7 +395,10 @@ class ProgressLog:
 
 
 def _num(x: float | None) -> str:
-    return "-" if x is None else f"{x:.8g}"
+    """Costs in a column: two decimals, so that successive lines line up."""
+    if x is None or not math.isfinite(x):
+        return "-"
+    return f"{x:.2f}" if abs(x) < 1e12 else f"{x:.6g}"
 
 
 def _short(v: Any) -> str:
@@ -513,7 +516,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(f"mrta-opt: error: {args.instance}: infeasible: {result.message}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if result.solution is None:
-        print(f"mrta-opt: {name} found no solution: {result.message}", file=sys.stderr)
+        # the reason is in the summary above: said once
+        print(f"mrta-opt: {name} found no solution ({result.status.value})", file=sys.stderr)
         return EXIT_NO_SOLUTION
     found = None  # the conflicts, when checked, for the route plot
     if args.safety_radius is not None:

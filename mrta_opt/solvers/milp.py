@@ -443,14 +443,16 @@ class MilpSolver(BaseSolver):
     node_cuts
         With SCIP, also separate subtour and budget cuts at fractional branch-and-bound nodes.
     max_vars
-        Largest model (number of variables) to build; bigger raises :class:`SolverError`.
+        Largest model (number of variables) to build; for a bigger one the answer is the warm
+        start's solution with the Held-Karp bound (without a warm start, a
+        :class:`SolverError`).
     dp_sites
         Instances of at most this many sites are solved by the exact subset DP
         (:mod:`~mrta_opt.solvers.subset_dp`) instead of a MILP: a verdict, optimal or
         infeasible, in well under a second however tight the budgets (at most 18; 0 always
         builds the MILP).
     verbose
-        Print the backend's log.
+        Print the backend's log (on stderr, never into the summary on stdout).
     """
 
     name = "milp"
