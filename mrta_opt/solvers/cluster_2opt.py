@@ -23,6 +23,8 @@ from __future__ import annotations
 import contextlib
 import io
 import re
+import sys
+import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -135,10 +137,9 @@ class ClusterTwoOpt(BaseSolver):
             random_state=seed,
             verbose=1,
         )
-        out = io.StringIO()
         # one thread: OpenMP threads on clustering this small only contend (10x slower on a
         # busy 2-core machine, measured)
-        with contextlib.redirect_stdout(out), warnings.catch_warnings(), threadpool_limits(1):
+        with _captured_stdout() as out, warnings.catch_warnings(), threadpool_limits(1):
             warnings.simplefilter("ignore", ConvergenceWarning)
             labels = km.fit_predict(points)
         inertia = [float(v) for _, v in _ITERATION.findall(out.getvalue())] or [float(km.inertia_)]
@@ -147,6 +148,54 @@ class ClusterTwoOpt(BaseSolver):
         relabel = np.empty(int(labels.max()) + 1, dtype=np.int64)
         relabel[ids[np.argsort(first)]] = np.arange(len(ids))
         return _fill_empty_clusters(relabel[labels], k), inertia
+
+
+class _PerThreadStdout(io.TextIOBase):
+    """``sys.stdout`` while some thread reads scikit-learn's verbose K-means log: writes from a
+    capturing thread go to its own buffer, every other write to the stream it replaced.
+    (``contextlib.redirect_stdout`` swaps the one global stream: two threads clustering at once
+    lose each other's output and can leave ``sys.stdout`` pointing at a buffer.)"""
+
+    def __init__(self, target) -> None:
+        self.target = target
+        self.local = threading.local()
+
+    def _stream(self):
+        return getattr(self.local, "buffer", None) or self.target
+
+    def write(self, text: str) -> int:
+        return self._stream().write(text)
+
+    def flush(self) -> None:
+        self._stream().flush()
+
+    def isatty(self) -> bool:
+        return bool(getattr(self.target, "isatty", lambda: False)())
+
+
+_stdout_lock = threading.Lock()
+_stdout_users = 0
+
+
+@contextlib.contextmanager
+def _captured_stdout():
+    """This thread's prints, into a fresh buffer, for the duration; other threads unaffected."""
+    global _stdout_users
+    with _stdout_lock:
+        if not isinstance(sys.stdout, _PerThreadStdout):
+            sys.stdout = _PerThreadStdout(sys.stdout)
+        proxy = sys.stdout
+        _stdout_users += 1
+    buffer = io.StringIO()
+    proxy.local.buffer = buffer
+    try:
+        yield buffer
+    finally:
+        proxy.local.buffer = None
+        with _stdout_lock:
+            _stdout_users -= 1
+            if not _stdout_users and sys.stdout is proxy:
+                sys.stdout = proxy.target
 
 
 def _fill_empty_clusters(labels: np.ndarray, k: int) -> np.ndarray:

@@ -117,48 +117,83 @@ def _warm_start_name(name: str | None) -> str | None:
 _SCIP_NOISE = ("SCIPcatchEvent does not support variable or row", "gscip_event_handler.cc")
 
 
+class _OutputFilter:
+    """The process-wide redirection behind :func:`_backend_output`.
+
+    File descriptors belong to the process, so concurrent solves (threads of a sweep) share
+    one redirection: the first to enter installs it, the last to leave restores fd 1 and 2.
+    """
+
+    lock = threading.Lock()
+    users = 0
+    saved: tuple[int, int] | None = None
+    reader: threading.Thread | None = None
+
+    @classmethod
+    def enter(cls, verbose: bool) -> bool:
+        import sys
+
+        with cls.lock:
+            if cls.users:
+                cls.users += 1
+                return True
+            try:
+                os.fstat(2)
+            except OSError:  # no stderr to filter (e.g. a daemon): leave everything as it is
+                return False
+            for stream in (sys.stdout, sys.stderr):
+                with contextlib.suppress(Exception):
+                    stream.flush()
+            real_err, real_out = os.dup(2), os.dup(1)
+            read_end, write_end = os.pipe()
+
+            def copy() -> None:
+                with os.fdopen(read_end, "rb") as pipe:
+                    for line in pipe:
+                        if not any(n.encode() in line for n in _SCIP_NOISE):
+                            os.write(real_err, line)
+
+            cls.reader = threading.Thread(target=copy, daemon=True)
+            cls.reader.start()
+            os.dup2(write_end, 2)
+            os.close(write_end)
+            if verbose:
+                os.dup2(2, 1)  # the log goes with stderr, through the same filter
+            cls.saved, cls.users = (real_out, real_err), 1
+            return True
+
+    @classmethod
+    def leave(cls) -> None:
+        with cls.lock:
+            cls.users -= 1
+            if cls.users or cls.saved is None:
+                return
+            real_out, real_err = cls.saved
+            os.dup2(real_out, 1)
+            os.dup2(real_err, 2)  # closes the pipe's last write end: the reader sees EOF
+            if cls.reader is not None:
+                cls.reader.join(timeout=5)
+            os.close(real_out)
+            os.close(real_err)
+            cls.saved = cls.reader = None
+
+
 @contextlib.contextmanager
 def _backend_output(verbose: bool):
     """Route a backend's native output while it solves: its log (``verbose``) to stderr, never
     into the summary on stdout, and OR-Tools' two harmless SCIP event-handler lines dropped.
 
     Works on the file descriptors (the backends are C++): fd 2 goes through a pipe whose reader
-    thread copies every other line to the real stderr as it comes.
+    thread copies every other line to the real stderr as it comes. Solves running at the same
+    time in other threads share the one redirection (the first one's ``verbose`` decides
+    where stdout goes).
     """
-    try:
-        out_fd, err_fd = 1, 2
-        os.fstat(err_fd)
-    except OSError:  # no stderr to filter (e.g. a daemon): leave everything as it is
-        yield
-        return
-    import sys
-
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    real_err, real_out = os.dup(err_fd), os.dup(out_fd)
-    read_end, write_end = os.pipe()
-
-    def copy() -> None:
-        with os.fdopen(read_end, "rb") as pipe:
-            for line in pipe:
-                if not any(n.encode() in line for n in _SCIP_NOISE):
-                    os.write(real_err, line)
-
-    reader = threading.Thread(target=copy, daemon=True)
-    reader.start()
-    os.dup2(write_end, err_fd)
-    os.close(write_end)
-    if verbose:
-        os.dup2(err_fd, out_fd)  # the log goes with stderr, through the same filter
+    entered = _OutputFilter.enter(verbose)
     try:
         yield
     finally:
-        os.dup2(real_out, out_fd)
-        os.dup2(real_err, err_fd)  # closes the pipe's last write end: the reader sees EOF
-        reader.join(timeout=5)
-        os.close(real_out)
-        os.close(real_err)
+        if entered:
+            _OutputFilter.leave()
 
 
 @dataclass

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import euclidean, paper_files, uniform
+from helpers import INSTANCES, euclidean, paper_files, uniform
 
 from mrta_opt import load_instance, solve
 from mrta_opt.instance import Instance
@@ -154,3 +154,28 @@ def test_per_robot_budgets_respected():
                 L <= b + 1e-9
                 for L, b in zip(res.metrics.route_lengths, [400, 250, 300], strict=True)
             )
+
+
+def test_clustering_in_threads_keeps_stdout_and_each_trace():
+    """K-means traces are read from scikit-learn's verbose log per thread: concurrent solves
+    (a threaded sweep) neither print it, nor mix their traces, nor leave sys.stdout swapped."""
+    import sys
+    import threading
+
+    from mrta_opt import load_instance
+    from mrta_opt.solvers import make
+
+    insts = [load_instance(INSTANCES / f"paper-s{s}.vrp") for s in range(4)]
+    alone = [make("cluster-2opt").solve(i, seed=1).trace["kmeans_inertia"] for i in insts]
+    before, got = sys.stdout, {}
+
+    def go(k):
+        got[k] = make("cluster-2opt").solve(insts[k], seed=1).trace["kmeans_inertia"]
+
+    threads = [threading.Thread(target=go, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sys.stdout is before
+    assert [got[k] for k in range(4)] == alone
