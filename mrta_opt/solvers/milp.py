@@ -661,7 +661,7 @@ class MilpSolver(BaseSolver):
             if backend.callbacks and form.has_lazy:
                 timed_out = self._branch_and_cut(form, backend, hint, state, ctx)
             else:
-                timed_out = self._resolve_loop(form, backend, hint, state, ctx)
+                timed_out = self._resolve_loop(form, backend, state, ctx)
         if state.get("infeasible"):
             return Result(
                 None,
@@ -836,12 +836,8 @@ class MilpSolver(BaseSolver):
         return bound
 
     def _branch_and_cut(self, form, backend, hint, state, ctx: Context) -> bool:
-        added: list[Row] = []
-
         def lazy(x: np.ndarray) -> list[Row]:
-            found = self._valid(form.lazy_cuts(np.rint(x)))
-            added.extend(found)
-            return found
+            return self._valid(form.lazy_cuts(np.rint(x)))
 
         cut = None
         if self.node_cuts:
@@ -858,14 +854,17 @@ class MilpSolver(BaseSolver):
                 )
             state["infeasible"] = True
             return False
-        self._take(state, form, out)
+        if out.x is not None:
+            x = np.rint(out.x)
+            if not form.lazy_cuts(x):
+                self._take(state, form, x)
         self._check_bound(out.bound, state["best"], f"{self.backend} dual")
         state["bound"] = max(state["bound"], out.bound)
         if out.kind == "error":
             raise SolverError(f"backend: {self.backend} stopped with an error")
         return out.kind == "limit"
 
-    def _resolve_loop(self, form, backend, hint, state, ctx: Context) -> bool:
+    def _resolve_loop(self, form, backend, state, ctx: Context) -> bool:
         """Lazy cuts without callbacks: solve, separate, add the cuts, solve again.
 
         The incumbent (warm start or the best cut-free integral solution of any round) is kept
@@ -914,7 +913,7 @@ class MilpSolver(BaseSolver):
             x = np.rint(out.x)
             found = self._valid(form.lazy_cuts(x))
             if not found:
-                self._take(state, form, out)
+                self._take(state, form, x)
             if out.kind == "limit":
                 return True
             if not found:
@@ -953,13 +952,9 @@ class MilpSolver(BaseSolver):
             added.extend(found)
         return added
 
-    def _take(self, state, form, out: _Outcome) -> bool:
-        """Keep ``out``'s integral point as the incumbent if it is a solution and better."""
-        if out.x is None:
-            return False
-        x = np.rint(out.x)
-        if form.lazy_cuts(x):
-            return False
+    def _take(self, state, form, x: np.ndarray) -> bool:
+        """Keep the integral point ``x``, which violates no lazy cut, as the incumbent if it is
+        better."""
         routes = form.routes(x)
         value = sum(self._instance.route_cost(r) for r in routes)  # recomputed, not the model's
         if value < state["best"]:
