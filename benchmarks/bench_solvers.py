@@ -38,11 +38,11 @@ from mrta_opt.metrics import excess
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
-LKH3 = INSTANCES / "mtsp_lkh3_minsum.csv"
+LKH3 = INSTANCES / "lkh3-minsum" / "lkh3_minsum_nonempty_tsplib_int.csv"
 LKH3_SOURCE = (
     "LKH-3 best min-sum tours, every route non-empty, TSPLIB nint EUC_2D, depot node 1 "
     "(Helsgaun's mTSP benchmark TOURS/TSP/MINSUM, vendored in nguyendunghy/mTSP-resolver "
-    "commit a6e663f; copied to instances/mtsp_lkh3_minsum.csv); "
+    "commit a6e663f; copied to instances/lkh3-minsum/); "
     "heuristic values, not proven optima"
 )
 TSPLIB = ["eil51", "berlin52", "eil76", "rat99", "kroA100"]

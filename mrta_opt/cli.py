@@ -44,6 +44,7 @@ EXIT_BAD_INPUT = 2
 EXIT_OUT_OF_MEMORY = 3
 EXIT_INTERNAL_ERROR = 4
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
 
 #: What each exit code means, as ``--help`` and the README list them.
 EXIT_CODES = {
@@ -54,6 +55,7 @@ EXIT_CODES = {
     EXIT_OUT_OF_MEMORY: "out of memory (the line says how much was asked for and what is free)",
     EXIT_INTERNAL_ERROR: "internal error: a bug in mrta-opt (-v shows the traceback)",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
+    EXIT_TERMINATED: "terminated (SIGTERM; `mrta-opt bench`: rerun the command to resume)",
 }
 
 #: Seconds before progress is shown: a solve shorter than this prints none (unless -v).
@@ -216,6 +218,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--map", help="put the depot and sites on free cells of this MovingAI map")
     g.add_argument("--seed", type=int, default=0, help="seed of the drawn points")
     g.add_argument("-o", "--output", required=True, help="the .vrp file to write")
+
+    from .study import bench_cli, results_cli  # light modules: heavy imports are in the commands
+
+    bench_cli.add_parser(sub, [talk], _Formatter)
+    results_cli.add_parsers(sub, [talk], _Formatter)
     return parser
 
 
@@ -510,7 +517,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
             time_limit=args.time_limit,
             uncross=args.uncross,
             bound_time=args.bound_time,
-            options=_options_of(solver, options),
+            options=solvers.registry.effective_options(solver, options),
         )
     if result.status is Status.INFEASIBLE:
         print(f"mrta-opt: error: {args.instance}: infeasible: {result.message}", file=sys.stderr)
@@ -544,17 +551,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
         if args.plot_trace:
             plotting.plot_trace(result, args.plot_trace)
     return EXIT_SOLVED
-
-
-def _options_of(solver: Any, given: dict[str, Any]) -> dict[str, Any]:
-    """The solver's options as it runs with them: the given ones plus the defaults."""
-    own = getattr(solver, "options", None)
-    if callable(own):
-        try:
-            return {**own(), **{k: v for k, v in given.items() if k not in own()}}
-        except Exception:  # a plug-in's options() is its own business: record what was given
-            pass
-    return dict(given)
 
 
 def _budget_text(budgets) -> str:
@@ -741,7 +737,15 @@ def memory_message(exc: MemoryError) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    command = {"solve": cmd_solve, "solvers": cmd_solvers, "generate": cmd_generate}[args.command]
+    from .study import bench_cli, results_cli
+
+    command = {
+        "solve": cmd_solve,
+        "solvers": cmd_solvers,
+        "generate": cmd_generate,
+        **bench_cli.COMMANDS,
+        **results_cli.COMMANDS,
+    }[args.command]
     package = logging.getLogger("mrta_opt")
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_Format("%(message)s"))

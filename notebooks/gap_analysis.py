@@ -1,97 +1,172 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
 # %% [markdown]
-# # Excess over the optimum on the paper's scenario
+# # Gap analysis from a sweep
 #
-# How far is each heuristic from the proven optimum on `instances/paper-s0..s9.vrp` (49 sites,
-# 4 robots, budget 500, every robot used), and how many crossings does it leave? The distance is
-# the **excess**, `(cost - optimum) / optimum` (`mrta_opt.metrics.excess`); a result's `gap` is
-# something else, the distance to the run's own lower bound, `(cost - bound) / cost`.
+# How far is each solver from optimal, as the size n and the fleet m grow and as it gets more
+# time; do fewer crossings cost optimality; and what does the travel budget B trade? All of it is
+# read from results stores built by `mrta-opt bench` (the cells below run the sweeps; rerunning a
+# cell resumes its sweep and runs only what is missing).
 #
-# The optima come from `instances/optima.csv` (written by the exact solver, see
-# `benchmarks/bench_exact.py`). This file is a notebook in jupytext's percent format: open it in
-# Jupyter with jupytext, or run it top to bottom with `python notebooks/gap_analysis.py`.
-# `MRTA_SMALL=1` (as CI sets it) runs three instances with short time limits.
+# The store knows, per instance, the best bound any run proved (`milp`'s bound, or the
+# Held–Karp bound `mrta-opt solve` adds) and the best cost any run found; each row's
+# **gap** is `(cost - best bound) / cost`, a guarantee, and its **excess** is
+# `(cost - best cost) / best cost`, a measurement. Where `milp` proved an optimum the two meet.
+# `MRTA_SMALL=1` (as CI sets it) runs a smaller grid.
 
 # %%
 import os
-import statistics
+import subprocess
+import sys
 from pathlib import Path
 
-import matplotlib
+from mrta_opt import study_plots
+from mrta_opt.study import results
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-import mrta_opt
-from mrta_opt import solvers
-from mrta_opt.io.optima import read_optima
-from mrta_opt.metrics import excess
-
-ROOT = Path(__file__).resolve().parents[1] if "__file__" in globals() else Path.cwd().parent
+ROOT = Path.cwd().parent if Path.cwd().name == "notebooks" else Path.cwd()
 SMALL = os.environ.get("MRTA_SMALL") == "1"
-SEEDS = range(3) if SMALL else range(10)
-TIME_LIMIT = 0.5 if SMALL else 2.0
 OUT = ROOT / "notebooks" / "output"
-OUT.mkdir(exist_ok=True)
+OUT.mkdir(parents=True, exist_ok=True)
+
+
+def bench(*args: str) -> None:
+    """Run `mrta-opt bench` (quiet); the store path is among ``args``."""
+    command = [sys.executable, "-m", "mrta_opt.cli", "bench", *args, "-q"]
+    print("mrta-opt " + " ".join(command[3:]))
+    subprocess.run(command, check=True, cwd=ROOT)
+
 
 # %% [markdown]
-# ## Proven optima
-
-# %%
-optima = read_optima(ROOT / "instances" / "optima.csv")
-for seed in SEEDS:
-    r = optima[f"paper-s{seed}"]
-    value, bound = float(r["value"]), float(r["bound"])
-    print(f"paper-s{seed}: {r['status']:<8} value {value:8.2f}  bound {bound:8.2f}")
-assert all(optima[f"paper-s{s}"]["status"] == "optimal" for s in SEEDS)
-
-# %% [markdown]
-# ## Every heuristic in the registry against the optima
+# ## Gap against n and m
 #
-# Exact solvers are left out (their excess is zero by proof); peer solvers that are not
-# installed are skipped. No lower bounds are computed (`bound=None`): the optima are known.
+# Uniform instances in the paper's square, depot at a corner, no budget, every robot used. `milp`
+# runs first with a time limit, so most instances have a proven optimum; the heuristics run with
+# their default stopping rules (`ga` with a time limit).
 
 # %%
-HEURISTICS = [n for n in solvers.available() if n not in ("milp",)]
-rows = []
-for name in HEURISTICS:
-    for seed in SEEDS:
-        inst = mrta_opt.load_instance(ROOT / "instances" / f"paper-s{seed}.vrp")
-        try:
-            res = mrta_opt.solve(inst, solver=name, seed=seed, time_limit=TIME_LIMIT, bound=None)
-        except mrta_opt.SolverError as exc:  # e.g. an optional peer solver not installed
-            print(f"skip {name}: {exc}")
-            break
-        if res.solution is None:
-            rows.append((name, seed, None, None, None, res.runtime_s))
-            continue
-        opt = float(optima[inst.name]["value"])
-        over = 100 * excess(res.total_cost, opt)
-        assert over >= -1e-6, f"{name} beat a proven optimum on {inst.name}: a bug"
-        over = max(over, 0.0)  # equal to the optimum up to float rounding
-        rows.append(
-            (name, seed, over, res.metrics.crossings, res.metrics.load_balance, res.runtime_s)
-        )
+GRID = OUT / ("gap_grid-small.db" if SMALL else "gap_grid.db")
+bench(
+    "--sites",
+    "10:31:10" if SMALL else "10:61:10",
+    "--robots",
+    "2,3" if SMALL else "2,3,4,5",
+    "--instance-seeds",
+    "0:2" if SMALL else "0:5",
+    "--solvers",
+    "milp,cluster-2opt,greedy,ga,cluster-ls",
+    "--time-limit",
+    "5" if SMALL else "30",
+    "--bound-time",
+    "0",
+    "--store",
+    str(GRID),
+)
+grid = results.frame(GRID)
+solved = grid[grid["total_cost"].notna()]
+assert len(solved) == len(grid), "every run found a solution"
+assert (solved["total_cost"] >= solved["best_bound"] * (1 - 1e-9)).all(), "a cost below a bound"
+optimal = solved[solved["optimum"].notna()]
+assert (optimal["total_cost"] >= optimal["optimum"] * (1 - 1e-9)).all(), "a cost below an optimum"
+print(
+    f"{len(grid)} runs, {grid['instance_hash'].nunique()} instances, "
+    f"{grid.groupby('instance_hash')['optimum'].first().notna().sum()} with a proven optimum"
+)
+results.summary(GRID)
 
 # %%
-print(f"{'solver':<16}{'mean excess %':>14}{'max excess %':>13}{'mean cross':>11}{'median s':>9}")
-summary = {}
-for name in HEURISTICS:
-    mine = [r for r in rows if r[0] == name and r[2] is not None]
-    if not mine:
-        continue
-    excesses = [r[2] for r in mine]
-    summary[name] = excesses
-    print(
-        f"{name:<16}{statistics.mean(excesses):>14.2f}{max(excesses):>13.2f}"
-        f"{statistics.mean(r[3] for r in mine):>11.1f}"
-        f"{statistics.median(r[5] for r in mine):>9.3f}"
-    )
+table = solved.pivot_table(
+    index=["n_sites", "n_robots"], columns="solver", values="gap", aggfunc="mean"
+)
+(100 * table).round(2)
 
 # %%
-fig, ax = plt.subplots(figsize=(7, 3.5))
-ax.boxplot(list(summary.values()), tick_labels=list(summary))
-ax.set_ylabel("excess over the proven optimum (%)")
-ax.set_title("paper scenario, " + ("3" if SMALL else "10") + " instances")
-fig.tight_layout()
-fig.savefig(OUT / "gap_analysis.png", dpi=110)
-print("wrote", OUT / "gap_analysis.png")
+study_plots.plot_gap_boxplots(solved, OUT / "gap_boxplots.png")
+
+# %%
+study_plots.performance_profile(solved, OUT / "performance_profile.png")
+
+# %% [markdown]
+# ## Gap against the time limit
+#
+# `cluster-ls` and `ga` on the 30-site instances (60 in the full run) with time limits from 0.05 s;
+# the bound is the one the grid above proved.
+
+# %%
+n_big = "30" if SMALL else "60"
+bench(
+    "--sites",
+    n_big,
+    "--robots",
+    "3",
+    "--instance-seeds",
+    "0:2" if SMALL else "0:5",
+    "--solvers",
+    "cluster-ls,ga",
+    "--time-limit",
+    "0.05,0.2,1" if SMALL else "0.05,0.2,1,5",
+    "--bound-time",
+    "0",
+    "--store",
+    str(GRID),
+)
+grid = results.frame(GRID)
+timed = grid[
+    (grid["n_sites"] == int(n_big))
+    & (grid["n_robots"] == 3)
+    & grid["solver"].isin(["cluster-ls", "ga"])
+]
+(100 * timed.pivot_table(index="time_limit", columns="solver", values="gap")).round(2)
+
+# %%
+study_plots.plot_gap_vs_runtime(timed, OUT / "gap_vs_runtime.png")
+
+# %% [markdown]
+# ## Crossings against gap
+#
+# The paper's method avoids crossings by clustering; local search removes them where it can
+# without losing cost.
+
+# %%
+study_plots.plot_crossings_vs_gap(solved, OUT / "crossings_vs_gap.png")
+
+# %% [markdown]
+# ## The cost–makespan Pareto front: sweeping the budget B
+#
+# Min-sum optima are unbalanced (one robot may take most sites); B caps the longest route, so
+# lowering it trades total cost for makespan. `cluster-ls` on paper-s0 with B from 300 m up.
+
+# %%
+PARETO = OUT / ("pareto-small.db" if SMALL else "pareto.db")
+budgets = "300,400,500,700,1000" if SMALL else "290,300,320,350,400,450,500,600,700,850,1000"
+bench(
+    "instances/paper-s0.vrp",
+    "--budget",
+    budgets,
+    "--solvers",
+    "cluster-ls",
+    "--bound-time",
+    "0",
+    "--store",
+    str(PARETO),
+)
+pareto = results.frame(PARETO)
+feasible = pareto[pareto["total_cost"].notna()]
+assert (feasible["makespan"] <= feasible["budget"] * (1 + 1e-9)).all(), "a route over its budget"
+front = study_plots.pareto_front(feasible)
+front[["budget", "total_cost", "makespan", "load_balance"]]
+
+# %%
+study_plots.plot_pareto(feasible, OUT / "pareto_front.png")

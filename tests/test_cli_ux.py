@@ -237,7 +237,7 @@ def test_no_solution_and_bad_input_have_their_own_codes(capsys):
     assert code == cli.EXIT_NO_SOLUTION == 1 and "found no solution" in err
     code, _, err = run_cli(capsys, "solve", PAPER, "--budget", "50")
     assert code == cli.EXIT_BAD_INPUT == 2 and "infeasible" in err
-    assert len({*cli.EXIT_CODES}) == len(cli.EXIT_CODES) == 6
+    assert len({*cli.EXIT_CODES}) == len(cli.EXIT_CODES) == 7
 
 
 BOOM = """

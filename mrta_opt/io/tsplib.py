@@ -325,10 +325,13 @@ def _structure(
             key, _ = parse_specification(line)
         except Exception as exc:
             raise InstanceError(f"{path}: {line!r}: cannot parse specification: {exc}") from None
-        key = key.upper()
+        key, value = key.upper(), line.partition(":")[2].strip()
+        if key == "COMMENT" and key in specs:  # LKH writes several; they are only text
+            specs[key] = f"{specs[key]} {value}"
+            continue
         if key in specs:
             raise InstanceError(f"{path}: {key}: given twice")
-        specs[key] = line.partition(":")[2].strip()
+        specs[key] = value
 
     sections: dict[str, list[list[str]]] = {}
     for block in section_lines:

@@ -27,7 +27,9 @@ from ..instance import Instance
 
 
 @njit(cache=True)
-def _split_kernel(tour, cost, length, depot, budgets, allow_idle):  # pragma: no cover - compiled
+def _split_kernel(
+    tour, cost, length, depot, budgets, allow_idle, penalty
+):  # pragma: no cover - compiled
     n = tour.shape[0]
     m = budgets.shape[0]
     inf = np.inf
@@ -66,10 +68,12 @@ def _split_kernel(tour, cost, length, depot, budgets, allow_idle):  # pragma: no
                 if j > i + 1:
                     c_path += arc_c[j - 1]
                     l_path += arc_l[j - 1]
-                route_len = out_l[i] + l_path + in_l[j - 1]
-                if route_len > cap:
+                over = out_l[i] + l_path + in_l[j - 1] - cap
+                if over > 0 and penalty == inf:
                     break
                 total = base + out_c[i] + c_path + in_c[j - 1]
+                if over > 0:
+                    total += penalty * over
                 if total < value[k, j]:
                     value[k, j] = total
                     pred[k, j] = i
@@ -77,7 +81,10 @@ def _split_kernel(tour, cost, length, depot, budgets, allow_idle):  # pragma: no
 
 
 def split(
-    instance: Instance, tour: np.ndarray, budgets: np.ndarray | None = None
+    instance: Instance,
+    tour: np.ndarray,
+    budgets: np.ndarray | None = None,
+    penalty: float = np.inf,
 ) -> tuple[float, list[list[int]]]:
     """Cut a giant tour optimally into one budget-feasible route per robot.
 
@@ -90,6 +97,11 @@ def split(
     budgets
         Budget limit per robot (largest length that fits), default
         ``instance.budget_limits``.
+    penalty
+        Cost per unit of length over a robot's budget limit. ``inf`` (the default): pieces
+        over their budget are cut off. A finite penalty lets every piece grow (O(n² · m)) and
+        returns the least cost + penalty × excess (a plain GA's decoder for tours no split
+        fits); the caller recomputes cost and excess from the routes.
 
     Returns
     -------
@@ -108,6 +120,7 @@ def split(
         instance.depot,
         b,
         instance.allow_idle,
+        float(penalty),
     )
     if instance.allow_idle:
         ks = np.arange(1, m + 1)

@@ -3,9 +3,9 @@
 Chromosome
     A giant tour: a permutation of the sites. :func:`mrta_opt.search.split.split` cuts it
     optimally into one budget-feasible route per robot; the split's total cost is the fitness.
-    Chromosomes no split can make feasible are discarded.
+    Chromosomes no split can make feasible are discarded (but see the plain GA below).
 Population
-    ``population_size`` distinct chromosomes (no two within a relative ``1e-9`` in cost). The
+    ``population_size`` distinct chromosomes (no two within a relative ``1e-9`` in fitness). The
     initial ones are randomised constructions, in turn: sweeps by polar angle around the depot
     from a random start angle (when there are coordinates), randomised nearest-neighbour tours,
     random permutations, and randomised cheapest budget-feasible insertion (for budgets that
@@ -27,6 +27,33 @@ Stop
     The trace ``best_cost`` has the best cost after every generation (index 0: the initial
     population), ``time_s`` the seconds since the start of the solve at that point.
 
+The paper's baselines
+    The paper compares its K-means + 2-opt method with two GA baselines, which two options
+    reproduce as it describes them (the defaults give the memetic GA above, unchanged).
+    ``local_search=False`` is *Shao's GA*, a plain GA over all sites: no clustering, no memetic
+    step, and an initial population of random permutations only. Random permutations of the
+    paper's instances never split within the 500 m budgets (0 of 2,000 on paper-s0), so the
+    plain GA keeps chromosomes no split makes feasible instead of discarding them: they are cut
+    by a penalised split (minimum of cost + ``10`` × budget excess, per route) and rank behind
+    every feasible chromosome, among themselves by that penalised cost (Deb's feasibility
+    rule); ``best_cost`` in the trace is ``nan`` until a feasible one turns up, and without
+    one the result is ``NO_SOLUTION`` (``TIME_LIMIT`` if the clock stopped it).
+    ``smoothness_weight=w > 0`` is *Duan and Luo's GA*: the fitness that ranks, selects and
+    tells chromosomes apart becomes distance + ``w`` × :func:`turning_angle` (radians), so ``w``
+    is in cost units per radian. The split still cuts by distance, and the memetic step is off
+    whatever ``local_search`` says (its moves weigh distance only and would undo the
+    smoothness); ``local_search=False, smoothness_weight=w`` is the paper's baseline. It needs
+    coordinates. The reported cost stays the distance; the trace gains ``best_fitness`` and
+    ``smoothness`` (the turning angle of the fittest chromosome) per generation, and
+    ``best_cost`` is then the distance of the fittest chromosome, which may rise.
+    What the paper leaves open, and what we chose: the population (30), the operators and rates
+    (binary tournament, OX, a swap or an inversion with probability 0.3, two elites), the
+    generations (up to 1000, 100 without improvement, or the clock), how sites are cut into
+    routes (Prins' split), how budgets are met (the penalty above: a unit over budget weighs as
+    ten units of distance; 1 and 100 did no better in a 2 s trial), and the smoothness weight
+    (none given; ours defaults to 0; at ``w = 10`` the angle term on paper-s0, 10 × 45-80 rad,
+    is of the order of the distance, 720-1,900).
+
 Randomness comes only from the seed: the same seed and options give the same solution unless
 the clock stopped the search.
 """
@@ -40,7 +67,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import InstanceError, SolverError
 from ..instance import Instance
 from ..result import Result, Status
 from ..search.local_search import LocalSearch, load_kernels
@@ -64,6 +91,10 @@ def _probability(name: str, value) -> None:
         raise SolverError(f"{name}: must be a probability in [0, 1], got {value!r}")
 
 
+#: Cost per unit of budget excess in the plain GA's penalised split (``local_search=False``).
+BUDGET_PENALTY = 10.0
+
+
 @register("ga")
 @dataclass
 class GeneticAlgorithm(BaseSolver):
@@ -72,7 +103,7 @@ class GeneticAlgorithm(BaseSolver):
     Parameters
     ----------
     population_size
-        Chromosomes in the population, all distinct in cost.
+        Chromosomes in the population, all distinct in fitness.
     elite
         Best chromosomes that survive into the next generation unchanged.
     tournament_size
@@ -85,6 +116,10 @@ class GeneticAlgorithm(BaseSolver):
         Generations at most (``None``: no limit but the stall and the clock).
     stall_generations
         Stop after this many generations without a better best (``None``: off).
+    local_search
+        ``False``: a plain GA (the paper's Shao baseline): random starts, no memetic step.
+    smoothness_weight
+        Fitness = distance + this × turning angle (rad); > 0 turns the memetic step off.
     """
 
     population_size: int = 30
@@ -94,6 +129,8 @@ class GeneticAlgorithm(BaseSolver):
     local_search_rate: float = 1.0
     generations: int | None = 1000
     stall_generations: int | None = 100
+    local_search: bool = True
+    smoothness_weight: float = 0.0
 
     name = "ga"
     description = (
@@ -114,14 +151,33 @@ class GeneticAlgorithm(BaseSolver):
         _probability("local_search_rate", self.local_search_rate)
         _int_at_least("generations", self.generations, 0, allow_none=True)
         _int_at_least("stall_generations", self.stall_generations, 1, allow_none=True)
+        if not isinstance(self.local_search, bool | np.bool_):
+            raise SolverError(f"local_search: must be True or False, got {self.local_search!r}")
+        w = self.smoothness_weight
+        if isinstance(w, bool) or not isinstance(w, int | float) or not 0 <= w < math.inf:
+            raise SolverError(f"smoothness_weight: must be a finite number >= 0, got {w!r}")
 
     def prepare(self) -> None:
         load_kernels()
-        load_split_kernel()
+        load_split_kernel()  # the one kernel, for the hard and the penalised split alike
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
+        w = float(self.smoothness_weight)
+        if w > 0 and instance.coords is None:
+            raise SolverError(
+                f"smoothness_weight: needs site coordinates for turning angles; instance "
+                f"{instance.name} has none (an {instance.edge_weight_type} matrix)"
+            )
         rng = ctx.rng
-        search = _Search(instance, rng, self.local_search_rate, ctx)
+        memetic = self.local_search and w == 0  # the memetic step weighs distance only
+        search = _Search(
+            instance,
+            rng,
+            self.local_search_rate if memetic else 0.0,
+            ctx,
+            plain=not self.local_search,
+            smoothness_weight=w,
+        )
         pop = search.initial_population(self.population_size)
         if not pop:
             return Result(
@@ -132,8 +188,10 @@ class GeneticAlgorithm(BaseSolver):
                     f"(tried {search.tried} constructions)"
                 ),
             )
-        trace: dict[str, list] = {"best_cost": [pop[0].cost], "time_s": [ctx.elapsed()]}
-        ctx.report(best_cost=pop[0].cost, generation=0)
+        trace: dict[str, list] = {"best_cost": [], "time_s": []}
+        if w > 0:
+            trace.update(best_fitness=[], smoothness=[])
+        self._record(instance, pop[0], 0, trace, ctx)
         stall, gen, stop = 0, 0, "generations"
         max_gen = math.inf if self.generations is None else self.generations
         max_stall = math.inf if self.stall_generations is None else self.stall_generations
@@ -144,9 +202,9 @@ class GeneticAlgorithm(BaseSolver):
             if search.out_of_time():
                 stop = "time limit"
                 break
-            best_before = pop[0].cost
+            best_before = _rank(pop[0])
             nxt = pop[: self.elite]
-            costs = {_key(c.cost) for c in nxt}
+            costs = {_key(c.fitness) for c in nxt}
             attempts = 0
             while len(nxt) < len(pop) and attempts < 4 * len(pop):
                 if search.out_of_time():
@@ -158,27 +216,36 @@ class GeneticAlgorithm(BaseSolver):
                 if rng.random() < self.mutation_rate:
                     child = _mutate(child, rng)
                 ind = search.evaluate(child)
-                if ind is None or _key(ind.cost) in costs:
+                if ind is None or _key(ind.fitness) in costs:
                     continue
-                costs.add(_key(ind.cost))
+                costs.add(_key(ind.fitness))
                 nxt.append(ind)
             # too few distinct offspring (or the clock): keep the best of the old population
             for ind in pop[self.elite :]:
                 if len(nxt) >= len(pop):
                     break
-                if _key(ind.cost) not in costs:
-                    costs.add(_key(ind.cost))
+                if _key(ind.fitness) not in costs:
+                    costs.add(_key(ind.fitness))
                     nxt.append(ind)
-            pop = sorted(nxt, key=lambda c: c.cost)
+            pop = sorted(nxt, key=_rank)
             gen += 1
-            trace["best_cost"].append(pop[0].cost)
-            trace["time_s"].append(ctx.elapsed())
-            ctx.report(best_cost=pop[0].cost, generation=gen)
-            stall = 0 if pop[0].cost < best_before * (1 - 1e-12) else stall + 1
+            self._record(instance, pop[0], gen, trace, ctx)
+            stall = 0 if _better(_rank(pop[0]), best_before) else stall + 1
             if search.out_of_time():
                 stop = "time limit"
                 break
         best = pop[0]
+        if best.excess > 0:
+            return Result(
+                None,
+                Status.TIME_LIMIT if stop == "time limit" else Status.NO_SOLUTION,
+                trace=trace,
+                message=(
+                    "budget: the plain GA found no giant tour that splits into budget-feasible "
+                    f"routes in {gen} generation(s) (least excess {best.excess:.6g}, stopped by "
+                    f"{stop})"
+                ),
+            )
         solution = Solution.from_indices(instance, best.routes)
         ctx.report(best_cost=solution.total_cost)
         return Result(
@@ -190,7 +257,59 @@ class GeneticAlgorithm(BaseSolver):
 
     def _tournament(self, pop: list[_Individual], rng: np.random.Generator) -> _Individual:
         picks = rng.integers(len(pop), size=self.tournament_size)
-        return pop[int(picks.min())]  # pop is sorted by cost: the lowest index wins
+        return pop[int(picks.min())]  # pop is sorted by rank: the lowest index wins
+
+    def _record(
+        self, instance: Instance, best: _Individual, gen: int, trace: dict, ctx: Context
+    ) -> None:
+        """The trace and a progress report for the best chromosome after generation ``gen``."""
+        feasible = best.excess == 0
+        trace["best_cost"].append(best.cost if feasible else math.nan)
+        trace["time_s"].append(ctx.elapsed())
+        if "smoothness" in trace:
+            trace["best_fitness"].append(best.fitness)
+            trace["smoothness"].append(turning_angle(instance, best.routes))
+        if feasible:
+            ctx.report(best_cost=best.cost, generation=gen)
+        else:
+            ctx.report(generation=gen)
+
+
+def turning_angle(instance: Instance, routes: list[list[int]]) -> float:
+    """Total absolute turning angle, in radians, of the robots' closed routes.
+
+    A route ``depot, v1, ..., vk, depot`` (matrix indices) turns at each site ``vi`` by the
+    angle in ``[0, pi]`` between the headings of the legs ``v(i-1) -> vi`` and ``vi -> v(i+1)``,
+    with ``v0 = v(k+1) =`` the depot: ``0`` straight on, ``pi`` back the way it came (a route of
+    one site turns ``pi``). The legs out of and back to the depot count where they meet a site;
+    the depot itself (where a route starts and stops) adds nothing, and a leg of zero length has
+    no heading and adds nothing. Legs are straight lines between coordinates (stored leg paths,
+    e.g. grid shortest paths, are not followed).
+
+    Raises :class:`~mrta_opt.errors.InstanceError` for an instance without coordinates.
+    """
+    if instance.coords is None:
+        raise InstanceError(f"coords: instance {instance.name} has none; turning angles need them")
+    total = 0.0
+    for route in routes:
+        if len(route) == 0:
+            continue
+        pts = instance.coords[[instance.depot, *route, instance.depot]]
+        legs = np.diff(pts, axis=0)
+        a, b = legs[:-1], legs[1:]
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        total += float(np.arctan2(np.abs(cross), (a * b).sum(axis=1)).sum())
+    return total
+
+
+def _rank(ind: _Individual) -> tuple[bool, float]:
+    """Sort key: feasible chromosomes first, each group by fitness (Deb's feasibility rule)."""
+    return ind.excess > 0, ind.fitness
+
+
+def _better(new: tuple[bool, float], old: tuple[bool, float]) -> bool:
+    """``new`` ranks above ``old`` by more than rounding."""
+    return new[0] < old[0] or (new[0] == old[0] and new[1] < old[1] * (1 - 1e-12))
 
 
 def _key(cost: float) -> float:
@@ -203,20 +322,34 @@ def _key(cost: float) -> float:
 @dataclass
 class _Individual:
     tour: np.ndarray
-    cost: float
+    cost: float  # the routes' distance
     routes: list[list[int]]
+    fitness: float  # what ranks it: cost, + smoothness term, + budget penalty (plain GA)
+    excess: float = 0.0  # budget excess of the routes (only the plain GA keeps them)
 
 
 class _Search:
-    """Evaluation (split + memetic step) and initial population for one solve."""
+    """Evaluation (split + memetic step + fitness) and initial population for one solve.
+
+    ``plain``: random initial permutations only, and chromosomes no split makes feasible are
+    kept, cut by the penalised split. ``smoothness_weight``: the turning-angle weight.
+    """
 
     def __init__(
-        self, instance: Instance, rng: np.random.Generator, ls_rate: float, ctx: Context
+        self,
+        instance: Instance,
+        rng: np.random.Generator,
+        ls_rate: float,
+        ctx: Context,
+        plain: bool = False,
+        smoothness_weight: float = 0.0,
     ) -> None:
         self.instance = instance
         self.rng = rng
         self.ls_rate = ls_rate
         self.ctx = ctx
+        self.plain = plain
+        self.smoothness_weight = smoothness_weight
         self.tried = 0
         self.split_s = 0.0  # the longest split so far: O(n^2 m) without budgets, seconds at 10^4
         self.improve = _improver(instance, ctx.expired if ctx.time_limit is not None else None)
@@ -231,11 +364,21 @@ class _Search:
         self.split_s = max(self.split_s, time.perf_counter() - t)
         return out
 
+    def _penalty_split(self, tour: np.ndarray) -> tuple[float, float, list[list[int]]] | None:
+        t = time.perf_counter()
+        out = _penalty_split(self.instance, tour, BUDGET_PENALTY)
+        self.split_s = max(self.split_s, time.perf_counter() - t)
+        return out
+
     def evaluate(self, tour: np.ndarray) -> _Individual | None:
         cost, routes = self._split(tour)
+        excess = 0.0
         if not math.isfinite(cost):
-            return None
-        if self.ls_rate > 0 and self.rng.random() < self.ls_rate:
+            out = self._penalty_split(tour) if self.plain else None
+            if out is None:
+                return None
+            cost, excess, routes = out
+        elif self.ls_rate > 0 and self.rng.random() < self.ls_rate:
             for _ in range(50):  # improve, re-split; the cost never rises, so this ends
                 if self.out_of_time():
                     break
@@ -248,7 +391,10 @@ class _Search:
                     break
                 cost, routes = new_cost, new_routes
             cost = sum(self.instance.route_cost(r) for r in routes)
-        return _Individual(giant_tour(routes), float(cost), routes)
+        fitness = float(cost) + BUDGET_PENALTY * excess
+        if self.smoothness_weight > 0:
+            fitness += self.smoothness_weight * turning_angle(self.instance, routes)
+        return _Individual(giant_tour(routes), float(cost), routes, fitness, excess)
 
     def initial_population(self, size: int) -> list[_Individual]:
         inst = self.instance
@@ -257,6 +403,8 @@ class _Search:
         builders = [self._random_nearest, self._random_permutation, self._random_insertion]
         if inst.coords is not None:
             builders.insert(0, self._sweep)
+        if self.plain:
+            builders = [self._random_permutation]
         limit = 10 * size
         while len(pop) < size and self.tried < limit:
             if pop and self.out_of_time():
@@ -267,11 +415,11 @@ class _Search:
             if pop and self.out_of_time():
                 break
             ind = self.evaluate(tour)
-            if ind is None or _key(ind.cost) in costs:
+            if ind is None or _key(ind.fitness) in costs:
                 continue
-            costs.add(_key(ind.cost))
+            costs.add(_key(ind.fitness))
             pop.append(ind)
-        return sorted(pop, key=lambda c: c.cost)
+        return sorted(pop, key=_rank)
 
     def _sweep(self) -> np.ndarray:
         inst = self.instance
@@ -333,6 +481,23 @@ class _Search:
             routes[k].insert(at, int(v))
             used[k] += add
         return np.array([*giant_tour(routes).tolist(), *left], dtype=np.int64)
+
+
+def _penalty_split(
+    instance: Instance, tour: np.ndarray, penalty: float
+) -> tuple[float, float, list[list[int]]] | None:
+    """The cut of a giant tour into one route per robot of least cost + ``penalty`` × budget
+    excess (the excess over each robot's budget limit, summed): ``(cost, excess, routes)``, or
+    ``None`` when the fleet cannot take the tour at all (more robots than sites)."""
+    limits = instance.budget_limits
+    if len(tour) == 0:
+        return None
+    value, routes = split(instance, tour, penalty=float(penalty))
+    if not np.isfinite(value):
+        return None
+    cost = sum(instance.route_cost(r) for r in routes)
+    excess = sum(max(0.0, instance.route_length(r) - limits[q]) for q, r in enumerate(routes) if r)
+    return float(cost), float(excess), routes
 
 
 def _improver(instance: Instance, stop=None):

@@ -17,7 +17,7 @@ import importlib.util
 import inspect
 import itertools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -194,6 +194,20 @@ def _option_names(f: Factory) -> list[str]:
         return [fld.name for fld in dataclasses.fields(f) if fld.init]
     params = _parameters(f)
     return [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+
+
+def effective_options(solver: Any, given: Mapping[str, Any]) -> dict[str, Any]:
+    """The solver's options as it runs with them: its own (defaults included, as
+    ``solver.options()`` gives them) plus any given it does not list; what a row records and
+    what ``mrta-opt solve --output`` records."""
+    own = getattr(solver, "options", None)
+    if callable(own):
+        try:
+            values = dict(own())
+        except Exception:  # a plug-in's options() is its own business: record what was given
+            return dict(given)
+        return {**values, **{k: v for k, v in given.items() if k not in values}}
+    return dict(given)
 
 
 def make(name: str, **options: Any) -> Solver:

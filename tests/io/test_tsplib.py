@@ -452,6 +452,9 @@ def test_read_tour(tmp_path: Path) -> None:
     assert read_tour(write_file(tmp_path, TOUR, "t.tour")) == [1, 3, 2, 4]
     no_end = TOUR.replace("-1\nEOF\n", "")
     assert read_tour(write_file(tmp_path, no_end, "u.tour")) == [1, 3, 2, 4]
+    # LKH writes two COMMENT lines ("Cost = ..." and "Found by LKH ..."): text, not a conflict
+    lkh = TOUR.replace("TYPE : TOUR", "COMMENT : Cost = 7\nCOMMENT : Found by LKH\nTYPE : TOUR")
+    assert read_tour(write_file(tmp_path, lkh, "v.tour")) == [1, 3, 2, 4]
 
 
 @pytest.mark.parametrize(
