@@ -61,6 +61,25 @@ class Generated:
         where = "uniform" if self.map is None else Path(self.map).stem
         return f"{where}-n{self.sites}-s{self.seed}"
 
+    def spec(self) -> str:
+        """What a store row records as its ``instance_file``: ``generate:sites=S,seed=K`` (with
+        ``,map=PATH``, absolute); :meth:`parse` reads it back."""
+        where = "" if self.map is None else f",map={os.path.abspath(self.map)}"
+        return f"{GENERATED}sites={self.sites},seed={self.seed}{where}"
+
+    @classmethod
+    def parse(cls, text: str) -> Generated:
+        """The generated instance of a :meth:`spec` string."""
+        fields = dict(part.partition("=")[::2] for part in text[len(GENERATED) :].split(","))
+        try:
+            return cls(int(fields["sites"]), int(fields["seed"]), fields.get("map"))
+        except (KeyError, ValueError):
+            raise InputError(f"{text!r}: not a generated instance's spec") from None
+
+
+#: How a store row's ``instance_file`` marks a generated instance (:meth:`Generated.spec`).
+GENERATED = "generate:"
+
 
 #: Where a run's instance comes from: a file path or a generated instance.
 Source = str | Generated
@@ -98,8 +117,11 @@ class Run:
 
     @property
     def instance_file(self) -> str | None:
-        """The instance file's absolute path, ``None`` for a generated instance."""
-        return None if isinstance(self.source, Generated) else os.path.abspath(self.source)
+        """The instance file's absolute path, or a generated instance's :meth:`Generated.spec`
+        (what the store row records, so the row's instance can be rebuilt)."""
+        if isinstance(self.source, Generated):
+            return self.source.spec()
+        return os.path.abspath(self.source)
 
     def label(self) -> str:
         """The run in a few words, for progress and error lines."""

@@ -10,10 +10,11 @@ stays light.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -36,6 +37,9 @@ __all__ = [
     "export",
     "frame",
     "import_solutions",
+    "find_row",
+    "result_of",
+    "row_instance",
     "summary",
 ]
 
@@ -227,6 +231,84 @@ def import_solutions(
                     f"on {instance.name} (in {where}): rename the file or use another --solver"
                 )
         return [db.add(row) for _, row in rows]
+
+
+# -- one row back -------------------------------------------------------------------------------
+def find_row(store: Store | PathLike, key: str) -> dict:
+    """The row whose key is ``key`` or starts with it (at least 6 characters, one row only)."""
+    if len(key) < 6:
+        raise InputError(f"key: give at least 6 characters of a row's key, got {key!r}")
+    with _opened(store) as db:
+        found = [r for r in db.iter_rows() if r["key"].startswith(key)]
+        where = db.path
+    if len(found) != 1:
+        what = "no row" if not found else f"{len(found)} rows"
+        raise InputError(f"key {key}: {what} of {where} has a key starting so")
+    return found[0]
+
+
+def row_instance(row: Mapping, *, ignore_capacity: bool = False) -> Instance:
+    """The instance a stored row was solved on, rebuilt from its ``instance_file`` (a file,
+    read with the row's fleet and budgets, or a generated instance's spec) and checked against
+    the row's content hash."""
+    from ..io import tsplib
+    from .grid import GENERATED, Generated
+
+    source = row["instance_file"]
+    if source is None:
+        raise InputError(
+            f"row {row['key'][:12]}: no instance file recorded: pass the instance to result_of"
+        )
+    budgets = [math.inf if b is None else float(b) for b in json.loads(row["budgets"])]
+    robots, idle = int(row["n_robots"]), bool(row["allow_idle"])
+    if source.startswith(GENERATED):
+        inst = Generated.parse(source).build(robots, budgets[0], idle)
+        inst = inst.with_fleet(budget=budgets)
+    else:
+        inst = tsplib.read(
+            source, robots=robots, budget=budgets, allow_idle=idle, ignore_capacity=ignore_capacity
+        )
+    if instance_hash(inst) != row["instance_hash"]:
+        raise InputError(
+            f"row {row['key'][:12]}: {source} is not the instance the row was solved on (its "
+            "content changed since): pass that instance to result_of"
+        )
+    return inst
+
+
+def result_of(row: Mapping, instance: Instance | None = None) -> tuple[Instance, Result]:
+    """A stored row as its instance and a :class:`~mrta_opt.Result`, re-validated and with its
+    metrics recomputed (as every solve's are), to check it again or to plot it
+    (:func:`mrta_opt.plotting.plot_routes`). ``instance`` defaults to :func:`row_instance`.
+
+    Raises :class:`InputError` if the row's routes are not a valid solution of the instance
+    (a store edited by hand, or a different instance passed).
+    """
+    if instance is None:
+        instance = row_instance(row)
+    solution = None
+    if row["routes"] is not None:
+        try:
+            routes = [[instance.index_of(v) for v in r] for r in json.loads(row["routes"])]
+        except (KeyError, ValueError) as exc:
+            raise InputError(f"row {row['key'][:12]}: routes: {exc}") from None
+        solution = Solution.from_indices(instance, routes)
+    result = Result(
+        solution,
+        Status(row["status"]),
+        runtime_s=float(row["runtime_s"] or 0.0),
+        lower_bound=row["lower_bound"],
+        solver=row["solver"],
+        seed=row["seed"],
+        message=row["message"] or "",
+        load_s=float(row["load_s"] or 0.0),
+    )
+    try:
+        return instance, finalize(instance, result)
+    except ValidationError as exc:
+        raise InputError(
+            f"row {row['key'][:12]}: not a valid solution of {instance.name}: {exc}"
+        ) from None
 
 
 # -- reading the store --------------------------------------------------------------------------

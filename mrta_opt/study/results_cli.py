@@ -136,6 +136,22 @@ def add_parsers(sub, parents: list[argparse.ArgumentParser], formatter) -> None:
         formatter_class=formatter,
         parents=parents,
     )
+    w = actions.add_parser(
+        "show",
+        help="one row again: re-validated, its summary, optionally its routes drawn",
+        description=_wrap(
+            "Rebuild one row's instance (its file, or the generated instance it records), "
+            "re-validate its routes, print its summary as `mrta-opt solve` does, and with --plot "
+            "draw them. KEY: the row's key or its first characters (at least 6; `results export` "
+            "lists the keys)."
+        ),
+        formatter_class=formatter,
+        parents=parents,
+    )
+    w.add_argument("key", help="the row's key, or a prefix of it")
+    w.add_argument("--store", default=DEFAULT_STORE, help=store_help)
+    w.add_argument("--plot", metavar="FILE", help="write a plot of the routes (PNG, PDF, SVG)")
+
     where = x.add_mutually_exclusive_group(required=True)
     where.add_argument("--csv", metavar="FILE", help="write CSV")
     where.add_argument("--parquet", metavar="FILE", help="write Parquet (needs pyarrow)")
@@ -245,10 +261,38 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_show(args: argparse.Namespace) -> int:
+    from .. import cli
+    from .results import find_row, result_of
+
+    if args.plot:
+        from ..plotting import image_format
+
+        image_format(args.plot)
+        cli.check_output_path(args.plot, "--plot")
+    row = find_row(args.store, args.key)
+    instance, result = result_of(row)
+    print(f"row {row['key']} of {args.store}: {row['source']}, {row['created']} on {row['host']}")
+    print(
+        f"instance {instance.name}: {instance.n_sites} sites, {instance.n_robots} robots "
+        f"({row['instance_file']})"
+    )
+    print(result.summary())
+    if args.plot:
+        from ..plotting import plot_routes
+
+        plot_routes(instance, result, args.plot)
+        print(f"wrote {args.plot}")
+    return cli.EXIT_SOLVED if result.solution is not None else cli.EXIT_NO_SOLUTION
+
+
 def cmd_results(args: argparse.Namespace) -> int:
-    return {"import": cmd_import, "summary": cmd_summary, "export": cmd_export}[
-        args.results_command
-    ](args)
+    return {
+        "import": cmd_import,
+        "summary": cmd_summary,
+        "export": cmd_export,
+        "show": cmd_show,
+    }[args.results_command](args)
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {

@@ -18,12 +18,15 @@ row's ``gap`` (against the best bound) and ``excess`` (against the best cost).
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
 import json
 import math
+import platform
 import socket
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
+from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -70,7 +73,8 @@ COLUMNS: dict[str, str] = {
     "routes": "TEXT",  # JSON, site ids as in the file, one list per robot
     "route_costs": "TEXT",  # JSON
     "source": "TEXT NOT NULL",  # "run" (a sweep) or "import" (a solution from elsewhere)
-    "version": "TEXT",
+    "version": "TEXT",  # mrta-opt's
+    "versions": "TEXT",  # JSON: Python's and the solver libraries' (see library_versions)
     "host": "TEXT",
     "created": "TEXT NOT NULL",  # ISO 8601, UTC
 }
@@ -186,11 +190,29 @@ def make_row(
         "route_costs": None if mt is None else json.dumps([float(c) for c in mt.route_costs]),
         "source": source,
         "version": __version__,
+        "versions": library_versions(),
         "host": socket.gethostname(),
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds"),
     }
     assert tuple(row) == tuple(COLUMNS)
     return row
+
+
+#: The distributions whose versions a row records (those installed).
+LIBRARIES = ("numpy", "scipy", "scikit-learn", "ortools", "numba", "pyvrp")
+
+
+@functools.lru_cache(maxsize=1)
+def library_versions() -> str:
+    """JSON of Python's version and those of :data:`LIBRARIES` installed here: what a run's
+    figures may depend on besides mrta-opt's own version."""
+    found = {"python": platform.python_version()}
+    for name in LIBRARIES:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return json.dumps(found, separators=(",", ":"))
 
 
 class Store:
