@@ -64,6 +64,9 @@ class Result:
     trace: dict[str, list] = field(default_factory=dict)
     message: str = ""
     load_s: float = 0.0
+    #: Which (instance, solution) :func:`mrta_opt.solvers.finalize` validated and measured:
+    #: a second call on the same pair (``mrta_opt.solve`` after the solver's own) does it once.
+    _checked: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def total_cost(self) -> float | None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import weakref
 from collections.abc import Callable
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -172,11 +173,24 @@ def routes_over_budget(instance: Instance, routes: list[list[int]]) -> list[int]
 def finalize(instance: Instance, result: Result) -> Result:
     """Validate ``result.solution`` against ``instance`` and attach its metrics.
 
+    Done once per solution: a result already finalized on this instance with this very solution
+    object (solutions are immutable) keeps its metrics, and only the bound is checked again, so
+    ``mrta_opt.solve`` after a solver's own :meth:`BaseSolver.solve` validates once. A changed
+    solution (``uncross``) or another instance is validated afresh.
+
     Raises :class:`~mrta_opt.errors.ValidationError` if the solution is wrong: a solver bug.
     """
     if result.solution is not None:
-        validate(instance, result.solution)
-        result.metrics = evaluate(instance, result.solution)
+        checked = result._checked
+        if not (
+            checked is not None
+            and checked[0]() is instance
+            and checked[1] is result.solution
+            and result.metrics is not None
+        ):
+            validate(instance, result.solution)
+            result.metrics = evaluate(instance, result.solution)
+            result._checked = (weakref.ref(instance), result.solution)
         if (
             result.lower_bound is not None
             and result.lower_bound > result.solution.total_cost * (1 + 1e-6) + 1e-6
