@@ -29,3 +29,32 @@ def uniform(n_sites: int, seed: int = 0, **kw) -> Instance:
 def paper_files() -> list[Path]:
     """The bundled paper-scenario instances, seed order."""
     return sorted(INSTANCES.glob("paper-s*.vrp"), key=lambda p: int(p.stem.split("-s")[1]))
+
+
+#: A plug-in solver file (tests/study): greedy, broken on purpose while a ``broken.on`` file
+#: lies beside it: seed 1 raises, seed 2 kills its own process (a crashed worker).
+BROKEN = '''
+"""Greedy, broken on purpose while the marker file exists: seed 1 raises, seed 2 kills its
+own process (a crashed worker)."""
+
+import os
+import signal
+from dataclasses import dataclass
+from pathlib import Path
+
+from mrta_opt.solvers.greedy import Greedy
+
+MARKER = Path(__file__).with_name("broken.on")
+
+
+@dataclass
+class Broken(Greedy):
+    name = "broken"
+
+    def _solve(self, instance, ctx):
+        if MARKER.exists() and ctx.seed == 1:
+            raise RuntimeError("boom on seed 1")
+        if MARKER.exists() and ctx.seed == 2:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return super()._solve(instance, ctx)
+'''

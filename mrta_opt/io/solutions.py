@@ -252,20 +252,7 @@ def _read_json(instance: Instance, path: PathLike):
 
 # -- shared -------------------------------------------------------------------------------------
 def _text(path: PathLike) -> str:
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, not a solution file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    if b"\x00" in data:
-        raise InputError(f"{path}: binary file, not a solution")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    return tsplib.read_text(path, "a solution file", "a solution", InputError)
 
 
 def _is_node(instance: Instance, node_id: int) -> bool:

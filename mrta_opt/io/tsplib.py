@@ -32,7 +32,7 @@ import numpy as np
 from vrplib.parse.parse_utils import text2lines
 from vrplib.parse.parse_vrplib import group_specifications_and_sections, parse_specification
 
-from ..errors import InstanceError, ResourceError
+from ..errors import InputError, InstanceError, ResourceError
 from ..instance import Budget, Instance, check_matrix_memory
 
 __all__ = [
@@ -268,22 +268,32 @@ def explicit_matrix(values: np.ndarray, n: int, edge_weight_format: str) -> np.n
 
 
 # -- reading ------------------------------------------------------------------------------------
-def _read_lines(path: PathLike) -> list[str]:
+def read_text(
+    path: PathLike,
+    kind: str = "an instance file",
+    text: str = "TSPLIB text",
+    error: type[InputError] = InstanceError,
+) -> str:
+    """The file as text, or one ``error`` line naming it: missing, a directory (``not kind``),
+    unreadable, binary (``not text``) or not UTF-8. Instance and solution files alike."""
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise InstanceError(f"{path}: file not found") from None
+        raise error(f"{path}: file not found") from None
     except IsADirectoryError:
-        raise InstanceError(f"{path}: is a directory, not an instance file") from None
+        raise error(f"{path}: is a directory, not {kind}") from None
     except OSError as exc:
-        raise InstanceError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
     if b"\x00" in data:
-        raise InstanceError(f"{path}: binary file, not TSPLIB text")
+        raise error(f"{path}: binary file, not {text}")
     try:
-        text = data.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise InstanceError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    return text2lines(text)
+        raise error(f"{path}: not UTF-8 text (byte {exc.start})") from None
+
+
+def _read_lines(path: PathLike) -> list[str]:
+    return text2lines(read_text(path))
 
 
 def _structure(

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import INSTANCES
+from helpers import BROKEN, INSTANCES
 
 from mrta_opt.cli import main
 from mrta_opt.study.bench_cli import _Progress
@@ -45,29 +45,6 @@ class Paced(Greedy):
 
     def _solve(self, instance, ctx):
         time.sleep(self.pause)
-        return super()._solve(instance, ctx)
-"""
-
-BROKEN = """
-import os
-import signal
-from dataclasses import dataclass
-from pathlib import Path
-
-from mrta_opt.solvers.greedy import Greedy
-
-MARKER = Path(__file__).with_name("broken.on")
-
-
-@dataclass
-class Broken(Greedy):
-    name = "broken"
-
-    def _solve(self, instance, ctx):
-        if MARKER.exists() and ctx.seed == 1:
-            raise RuntimeError("boom on seed 1")
-        if MARKER.exists() and ctx.seed == 2:
-            os.kill(os.getpid(), signal.SIGKILL)
         return super()._solve(instance, ctx)
 """
 

@@ -7,7 +7,7 @@ import dataclasses
 import textwrap
 
 import pytest
-from helpers import INSTANCES
+from helpers import BROKEN, INSTANCES
 
 from mrta_opt.errors import InputError
 from mrta_opt.solvers import register, unregister
@@ -18,32 +18,6 @@ from mrta_opt.study.store import Store
 FILES = [str(INSTANCES / f"paper-s{k}.vrp") for k in range(2)]
 #: Columns that say where and how fast a run went, not what it found.
 CIRCUMSTANCES = {"runtime_s", "load_s", "host", "created"}
-
-BROKEN = '''
-"""Greedy, broken on purpose while the marker file exists: seed 1 raises, seed 2 kills its
-own process (a crashed worker)."""
-
-import os
-import signal
-from dataclasses import dataclass
-from pathlib import Path
-
-from mrta_opt.solvers.greedy import Greedy
-
-MARKER = Path(__file__).with_name("broken.on")
-
-
-@dataclass
-class Broken(Greedy):
-    name = "broken"
-
-    def _solve(self, instance, ctx):
-        if MARKER.exists() and ctx.seed == 1:
-            raise RuntimeError("boom on seed 1")
-        if MARKER.exists() and ctx.seed == 2:
-            os.kill(os.getpid(), signal.SIGKILL)
-        return super()._solve(instance, ctx)
-'''
 
 
 def what(rows) -> dict[str, dict]:
