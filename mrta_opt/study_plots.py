@@ -331,6 +331,10 @@ def plot_two_opt_costs(result: Result, path: str | Path | None = None, *, ax=Non
     return _done(fig, path)
 
 
+#: Least distance between two labelled sizes on a log axis, in decades (about 17%).
+MIN_TICK_GAP = 0.07
+
+
 def plot_runtime_vs_sites(
     frame: pd.DataFrame,
     path: str | Path | None = None,
@@ -388,7 +392,11 @@ def plot_runtime_vs_sites(
     ax.set_yscale("log")
     sizes = np.unique(runs["n_sites"].to_numpy(dtype=float))
     if len(sizes) <= 12:
-        ax.set_xticks(sizes)
+        ticks = [sizes[0]]  # every size, unless its label would touch the previous one's
+        for x in sizes[1:]:
+            if math.log10(x / ticks[-1]) >= MIN_TICK_GAP:
+                ticks.append(x)
+        ax.set_xticks(ticks)
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("number of sites (log scale)")
