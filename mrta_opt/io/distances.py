@@ -22,7 +22,13 @@ import numpy as np
 from ..errors import InstanceError, ResourceError
 from ..instance import check_matrix_memory
 
-__all__ = ["COORD_TYPES", "EXPLICIT_FORMATS", "distance_matrix", "explicit_matrix"]
+__all__ = [
+    "COORD_TYPES",
+    "EXPLICIT_FORMATS",
+    "PAIR_TYPES",
+    "distance_matrix",
+    "explicit_matrix",
+]
 
 _PI = 3.141592  # TSPLIB95's value, not math.pi: the published GEO optima depend on it
 _RRR = 6378.388
@@ -35,17 +41,20 @@ def _nint(x: np.ndarray) -> np.ndarray:
 
 def _deltas(a: np.ndarray, b: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     b = a if b is None else b
-    return a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1]
+    return a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]
 
 
+# Each distance function takes point arrays ``a`` and ``b`` of shape ``(..., 2)`` that broadcast:
+# ``f(a[:, None], b[None])`` is the matrix, ``f(a, b)`` the distances of paired rows, by the same
+# operations in the same order (so the two agree bit for bit). ``b=None`` means ``b = a``.
 def _euclid(
     a: np.ndarray, b: np.ndarray | None = None, out: np.ndarray | None = None
 ) -> np.ndarray:
     # sqrt(dx * dx + dy * dy) in that order, into ``out`` where given (one temporary, not three).
     b = a if b is None else b
-    dx = np.subtract.outer(a[:, 0], b[:, 0], out=out)
+    dx = np.subtract(a[..., 0], b[..., 0], out=out)
     dx *= dx
-    dy = np.subtract.outer(a[:, 1], b[:, 1])
+    dy = a[..., 1] - b[..., 1]
     dy *= dy
     dx += dy
     del dy
@@ -78,11 +87,11 @@ def _geo_radians(x: np.ndarray) -> np.ndarray:
 
 def _geo(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
     b = a if b is None else b
-    lat_a, lon_a = _geo_radians(a[:, 0]), _geo_radians(a[:, 1])
-    lat_b, lon_b = _geo_radians(b[:, 0]), _geo_radians(b[:, 1])
-    q1 = np.cos(lon_a[:, None] - lon_b[None, :])
-    q2 = np.cos(lat_a[:, None] - lat_b[None, :])
-    q3 = np.cos(lat_a[:, None] + lat_b[None, :])
+    lat_a, lon_a = _geo_radians(a[..., 0]), _geo_radians(a[..., 1])
+    lat_b, lon_b = _geo_radians(b[..., 0]), _geo_radians(b[..., 1])
+    q1 = np.cos(lon_a - lon_b)
+    q2 = np.cos(lat_a - lat_b)
+    q3 = np.cos(lat_a + lat_b)
     # Clipping only guards acos against rounding just outside [-1, 1] (C would give NaN).
     arc = np.arccos(np.clip(0.5 * ((1.0 + q1) * q2 - (1.0 - q1) * q3), -1.0, 1.0))
     return np.trunc(_RRR * arc + 1.0)
@@ -98,7 +107,7 @@ def _maximum(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
     return np.maximum(_nint(np.abs(dx)), _nint(np.abs(dy)))
 
 
-COORD_TYPES: dict[str, Callable[..., np.ndarray]] = {
+PAIR_TYPES: dict[str, Callable[..., np.ndarray]] = {
     "EUC_2D": _rounded(np.floor, 0.5),
     "CEIL_2D": _rounded(np.ceil),
     "FLOOR_2D": _rounded(np.floor),
@@ -108,10 +117,34 @@ COORD_TYPES: dict[str, Callable[..., np.ndarray]] = {
     "MAN_2D": _manhattan,
     "MAX_2D": _maximum,
 }
-"""Coordinate-based ``EDGE_WEIGHT_TYPE`` values and their distance functions: ``f(a)`` gives
-the ``(len(a), len(a))`` matrix of the points ``a``, ``f(a, b)`` the ``(len(a), len(b))`` one."""
+"""The distance functions on broadcasting point arrays: ``f(a, b)`` for ``(r, 2)`` arrays is
+the ``(r,)`` distances from ``a[i]`` to ``b[i]`` (legs computed on the fly, with no matrix)."""
 
-_IN_PLACE = {COORD_TYPES[t] for t in ("EUC_2D", "CEIL_2D", "FLOOR_2D", "EXACT_2D")}  # take out=
+_IN_PLACE = {"EUC_2D", "CEIL_2D", "FLOOR_2D", "EXACT_2D"}  # these take out=
+
+
+def _outer(kind: str) -> Callable[..., np.ndarray]:
+    pair = PAIR_TYPES[kind]
+
+    def func(a: np.ndarray, b: np.ndarray | None = None, out: np.ndarray | None = None):
+        a = np.asarray(a, dtype=np.float64)
+        b = a if b is None else np.asarray(b, dtype=np.float64)
+        if kind in _IN_PLACE:
+            return pair(a[:, None, :], b[None, :, :], out=out)
+        d = pair(a[:, None, :], b[None, :, :])
+        if out is None:
+            return d
+        out[...] = d
+        return out
+
+    return func
+
+
+COORD_TYPES: dict[str, Callable[..., np.ndarray]] = {kind: _outer(kind) for kind in PAIR_TYPES}
+"""Coordinate-based ``EDGE_WEIGHT_TYPE`` values and their distance functions: ``f(a)`` gives
+the ``(len(a), len(a))`` matrix of the points ``a``, ``f(a, b)`` the ``(len(a), len(b))`` one
+(the same numbers as :data:`PAIR_TYPES` gives pair by pair)."""
+
 _BLOCK = 1 << 21  # entries per block of rows: a few n x n temporaries would not fit at 50,000
 
 
@@ -155,10 +188,7 @@ def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     rows = max(1, _BLOCK // max(n, 1))
     for start in range(0, n, rows):
         stop = min(n, start + rows)
-        if func in _IN_PLACE:
-            func(coords[start:stop], coords, out=dist[start:stop])
-        else:
-            dist[start:stop] = func(coords[start:stop], coords)
+        func(coords[start:stop], coords, out=dist[start:stop])
     np.fill_diagonal(dist, 0.0)
     return dist
 
