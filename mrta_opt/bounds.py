@@ -50,6 +50,7 @@ import numpy as np
 from .instance import Instance, _dijkstra_dense
 from .models import TwoIndex
 from .objective import Objective
+from .points import PointInstance
 
 #: :func:`lower_bound` adds the LP relaxation up to this many sites. Measured (uniform sites, 4
 #: robots, no budget): 100 sites 0.2 s, 200 sites 2.2 s, 300 sites unfinished after 10 s and below
@@ -140,9 +141,76 @@ def lower_bound(
         The value of a known solution, if any: it sets the Held-Karp step sizes (never the
         bound); min-sum only.
     """
+    if isinstance(instance, PointInstance):
+        return point_bound(instance)
     if instance.objective is Objective.MAKESPAN:
         return makespan_bound(instance, time_limit=time_limit, rounds=rounds)
     return sum_bound(instance, time_limit=time_limit, rounds=rounds, upper_bound=upper_bound)
+
+
+#: Distance types that grow with the Euclidean distance: a Euclidean minimum spanning tree (a
+#: subgraph of the Delaunay triangulation) is a minimum spanning tree in their costs too
+#: (Kruskal's order by them is an order by the Euclidean distance), so :func:`point_bound`
+#: needs no matrix for them.
+EUCLIDEAN_MONOTONE = frozenset({"EUC_2D", "CEIL_2D", "FLOOR_2D", "EXACT_2D", "ATT"})
+
+
+def point_bound(instance: PointInstance) -> float | None:
+    """A lower bound on the total cost of a :class:`~mrta_opt.points.PointInstance`, with no
+    matrix: the Held-Karp relaxation above at zero penalties (the cheapest ``k``-forest of the
+    sites plus ``2k`` depot incidences, ``k = m``, or the least over ``k = 1..m`` with idle
+    robots), its minimum spanning tree from the Delaunay triangulation of the sites
+    (``O(n log n)``: about 1 s at 100,000 sites). ``None`` for the makespan and for distance
+    types that do not grow with the Euclidean distance (``GEO``, ``MAN_2D``, ``MAX_2D``), where
+    the triangulation proves nothing."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+    from scipy.spatial import Delaunay, QhullError
+
+    if (
+        instance.objective is not Objective.SUM
+        or instance.edge_weight_type not in EUCLIDEAN_MONOTONE
+    ):
+        return None
+    sites = np.asarray(instance.sites)
+    n, m = len(sites), instance.n_robots
+    if n < m and not instance.allow_idle:
+        return None  # no plan at all
+    xy, first = np.unique(instance.coords[sites], axis=0, return_index=True)
+    nodes = sites[first]  # one site per distinct point: the others join it at cost 0
+    u = len(nodes)
+    if u >= 3:
+        try:
+            tri = Delaunay(xy).simplices
+            pairs = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]])
+        except QhullError:  # all on one line: the chain along it is the tree
+            along = np.argsort(xy @ (xy[-1] - xy[0]), kind="stable")
+            pairs = np.c_[along[:-1], along[1:]]
+    else:
+        pairs = np.array([[0, 1]]) if u == 2 else np.zeros((0, 2), dtype=np.int64)
+    if len(pairs):
+        pairs = np.unique(np.sort(pairs, axis=1), axis=0)
+        w = instance.distances(nodes[pairs[:, 0]], nodes[pairs[:, 1]])
+        # + 1 on every edge: a zero-cost edge would vanish from the sparse graph; every spanning
+        # tree has u - 1 edges, so the same trees are minimal
+        graph = coo_matrix((w + 1.0, (pairs[:, 0], pairs[:, 1])), shape=(u, u)).tocsr()
+        tree = minimum_spanning_tree(graph).data - 1.0
+    else:
+        tree = np.zeros(0)
+    edges = np.sort(np.concatenate([tree, np.zeros(n - u)]))  # the sites' MST, n - 1 edges
+    forest = np.concatenate(([0.0], np.cumsum(edges)))
+    depot = np.sort(instance.distances(np.full(n, instance.depot), sites))
+    dsum = np.concatenate(([0.0], np.cumsum(depot)))
+    values = []
+    for k in range(1, m + 1) if instance.allow_idle else (m,):
+        if k > n:
+            break
+        incidences = 2 * dsum[k - 1] + depot[k - 1] + depot[k] if k < n else 2 * dsum[k]
+        values.append(forest[n - k] + incidences)
+    bound = float(min(values))
+    if instance.edge_weight_type != "EXACT_2D":  # integer costs: so is the optimum
+        bound = float(math.ceil(bound - 1e-9 * max(1.0, bound)))
+    return bound
 
 
 def round_trip_costs(instance: Instance) -> np.ndarray:

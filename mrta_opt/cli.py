@@ -168,6 +168,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="remove crossings between robots afterwards (tail exchanges within budgets)",
     )
+    s.add_argument(
+        "--no-matrix",
+        action="store_true",
+        help="hold no n x n cost matrix: costs computed from the coordinates when needed, for "
+        "instances too large for one (100,000 sites); solvers with that capability only "
+        "(`--solver sweep`)",
+    )
     s.add_argument("--backend", help="exact solvers: the MILP backend (e.g. cbc, scip, highs)")
     s.add_argument("--formulation", help="exact solvers: the formulation")
     s.add_argument(
@@ -603,8 +610,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
         allow_idle=True if args.allow_idle else None,
         ignore_capacity=args.ignore_capacity,
         objective=args.objective,
+        matrix=not args.no_matrix,
     )
     solvers.base.check_capabilities(solver, instance)  # before any search: one line, exit 2
+    if args.no_matrix and (args.uncross or args.safety_radius is not None):
+        flag = "--uncross" if args.uncross else "--safety-radius"
+        raise InputError(f"{flag}: needs the cost matrix; not with --no-matrix")
     if args.safety_radius is not None and instance.coords is None:
         raise InputError(f"--safety-radius: instance {instance.name} has no coordinates")
     _warn_about_limits(args, solver)
@@ -1175,7 +1186,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return command(args)
     except ResourceError as exc:  # too large for this machine, found before trying
-        print(f"mrta-opt: error: {exc}", file=sys.stderr)
+        hint = ""
+        if "cost matrix" in str(exc) and getattr(args, "no_matrix", None) is False:
+            hint = "; --no-matrix --solver sweep needs no matrix"
+        print(f"mrta-opt: error: {exc}{hint}", file=sys.stderr)
         return EXIT_OUT_OF_MEMORY
     except InputError as exc:
         print(f"mrta-opt: error: {exc}", file=sys.stderr)

@@ -70,3 +70,6 @@ class Objective(enum.StrEnum):
 ROBOT_COSTS = "robot-costs"
 TASK_TYPES = "task-types"
 FEATURES = (ROBOT_COSTS, TASK_TYPES)
+#: Solving an instance that holds no cost matrix (:class:`mrta_opt.points.PointInstance`); not
+#: one of the :data:`FEATURES` the conformance suite combines (its instances have matrices).
+NO_MATRIX = "no-matrix"

@@ -53,6 +53,7 @@ HEURISTICS = sorted(
 TIME_LIMITS = {
     "cluster-2opt": None,
     "greedy": None,
+    "sweep": None,
     "cluster-ls": 0.05,
     "ga": 0.05,
     "ortools-routing": 0.05,

@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import InstanceError, ResourceError
 from ..instance import Budget, Instance, check_matrix_memory
 from ..objective import Objective
+from ..points import PointInstance
 from . import extension
 from .distances import COORD_TYPES, EXPLICIT_FORMATS, distance_matrix, explicit_matrix
 from .text import (
@@ -299,7 +300,8 @@ def read(
     allow_idle: bool | None = None,
     ignore_capacity: bool = False,
     objective: Objective | str | None = None,
-) -> Instance:
+    matrix: bool = True,
+) -> Instance | PointInstance:
     """Read a TSPLIB ``.tsp`` or CVRPLIB ``.vrp`` file, with mrta-opt's extension.
 
     Parameters
@@ -316,6 +318,12 @@ def read(
         with one warning on the ``mrta_opt.io`` logger that they were ignored.
     objective
         Overrides the file's ``OBJECTIVE`` (default ``sum``) when not ``None``.
+    matrix
+        ``False`` reads a coordinate file into a :class:`~mrta_opt.points.PointInstance`, which
+        computes costs from the coordinates and holds no ``n x n`` matrix (for instances too
+        large for one; only solvers with the ``no-matrix`` capability solve it). Such a file
+        has identical robots and no ``SERVICE_TIME``: ``EXPLICIT`` and ``GRID`` costs, service
+        times and the extension's sections are refused in one line.
 
     Returns
     -------
@@ -401,6 +409,11 @@ def read(
 
     if ("GRID_MAP" in specs) != (weight_type == "GRID"):
         raise InstanceError(f"{path}: GRID_MAP: needed with EDGE_WEIGHT_TYPE GRID, and only then")
+    if not matrix:
+        nodes = (node_ids, coords, depot)
+        return _points(
+            path, specs, sections, weight_type, nodes, robots, budget, allow_idle, chosen
+        )
     try:
         cost, paths = _costs(path, specs, sections, n, weight_type, coords)
     except MemoryError:  # where the system gave no figure to check against beforehand
@@ -456,6 +469,53 @@ def read(
             raise  # the offending value is an argument, not file content
         if field.startswith(("task (", "site ")):  # a task no robot can do: the sensors' fault
             raise InstanceError(f"{path}: {extension.SENSORS}: {exc}") from None
+        raise InstanceError(f"{path}: {exc}") from None
+
+
+def _points(
+    path, specs, sections, weight_type, nodes, robots, budget, allow_idle, objective
+) -> PointInstance:
+    """:func:`read` with ``matrix=False``: the file as a :class:`PointInstance`."""
+    if weight_type not in COORD_TYPES:
+        raise InstanceError(
+            f"{path}: EDGE_WEIGHT_TYPE: {weight_type} costs cannot be computed from coordinates "
+            "(without a matrix only coordinate types are read)"
+        )
+    if "NODE_COORD_SECTION" not in sections:
+        raise InstanceError(
+            f"{path}: NODE_COORD_SECTION: missing (EDGE_WEIGHT_TYPE {weight_type} needs "
+            "coordinates)"
+        )
+    if "SERVICE_TIME" in specs:
+        raise InstanceError(f"{path}: SERVICE_TIME: not supported without a cost matrix")
+    for name in extension.SECTIONS:
+        if name in sections:
+            raise InstanceError(f"{path}: {name}: not supported without a cost matrix")
+    file_robots = parse_int(path, "VEHICLES", specs["VEHICLES"]) if "VEHICLES" in specs else None
+    file_budget = parse_float(path, "DISTANCE", specs["DISTANCE"]) if "DISTANCE" in specs else None
+    file_objective = extension.read_objective(path, specs)
+    node_ids, coords, depot = nodes
+    try:
+        return PointInstance(
+            coords=coords,
+            edge_weight_type=weight_type,
+            node_ids=node_ids,
+            depot=depot,
+            n_robots=robots if robots is not None else (file_robots or 1),
+            budgets=budget if budget is not None else file_budget,
+            allow_idle=bool(allow_idle),
+            objective=objective or file_objective or Objective.SUM,
+            name=specs.get("NAME") or Path(path).stem,
+            source=str(path),
+        )
+    except InstanceError as exc:
+        field, _, what = str(exc).partition(": ")
+        if field == "robots" and robots is None and file_robots is not None:
+            raise InstanceError(f"{path}: VEHICLES: {what}") from None
+        if field == "budget" and budget is None and file_budget is not None:
+            raise InstanceError(f"{path}: DISTANCE: {what}") from None
+        if field in ("robots", "budget"):
+            raise  # the offending value is an argument, not file content
         raise InstanceError(f"{path}: {exc}") from None
 
 

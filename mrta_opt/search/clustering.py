@@ -155,16 +155,25 @@ def load_kmeans() -> None:
 
 def site_points(instance: Instance) -> np.ndarray:
     """Points to cluster: site coordinates, or a classical MDS embedding of the costs."""
+    return node_points(instance)[instance.sites]
+
+
+def node_points(instance: Instance, dims: int = 3) -> np.ndarray:
+    """Every node's coordinates, or without them a classical multidimensional scaling
+    embedding of the symmetrised costs in ``dims`` dimensions (the nodes' positions that best
+    keep their distances)."""
     if instance.coords is not None:
-        return instance.coords[instance.sites]
+        return instance.coords
     d = (instance.cost + instance.cost.T) / 2
     n = len(d)
     j = np.eye(n) - 1.0 / n
     b = -0.5 * j @ (d**2) @ j
     w, v = np.linalg.eigh(b)
-    top = np.argsort(w)[::-1][: min(n, 3)]
+    top = np.argsort(w)[::-1][: min(n, dims)]
     emb = v[:, top] * np.sqrt(np.maximum(w[top], 0))
-    return emb[instance.sites]
+    if emb.shape[1] < dims:  # fewer nodes than dimensions
+        emb = np.pad(emb, ((0, 0), (0, dims - emb.shape[1])))
+    return emb
 
 
 def fleets(instance: Instance) -> list[np.ndarray]:

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import InternalError, SolverError
 from ..instance import Instance
 from ..metrics import evaluate
-from ..objective import FEATURES, Objective
+from ..objective import FEATURES, NO_MATRIX, Objective
 from ..result import Result, Status
 from ..solution import validate
 from .common import check_seed, check_time_limit  # noqa: F401  (re-exported)
@@ -174,7 +174,7 @@ def missing_capabilities(solver: Any, instance: Instance) -> list[str]:
     have = capabilities_of(solver)
     return [
         need
-        for need in (instance.objective.value, *FEATURES)
+        for need in (instance.objective.value, *FEATURES, NO_MATRIX)
         if need in instance.requirements and need not in have
     ]
 
@@ -189,6 +189,7 @@ def check_capabilities(solver: Any, instance: Instance) -> None:
         "makespan": "the makespan (min-max) objective",
         "robot-costs": "robot-specific costs",
         "task-types": "task types and robot sensors",
+        NO_MATRIX: "instances without a cost matrix",
     }
     name = getattr(solver, "name", type(solver).__name__)
     able = _able_solvers(instance)

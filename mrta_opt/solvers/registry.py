@@ -52,6 +52,7 @@ BUILTINS = {
     "ortools-routing": "mrta_opt.solvers.ortools_routing:OrToolsRouting",
     "pyvrp": "mrta_opt.solvers.pyvrp_solver:PyVRPSolver",
     "subset-dp": "mrta_opt.solvers.subset_dp:SubsetDP",
+    "sweep": "mrta_opt.solvers.sweep:Sweep",
 }
 
 Factory = Callable[..., Solver]
