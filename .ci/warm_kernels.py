@@ -1,9 +1,11 @@
-"""Compile the numba kernels into their disk cache (``cache=True``), on CI's otherwise idle
-second core while the test suite starts on the first: a fresh clone compiles every kernel
-variant once (about a minute each for the local search's four: min-sum, task types,
-makespan, both), and a test that needs one then loads it from the cache instead. The
-makespan and typed variants go first: the suite meets the min-sum one first and compiles it
-itself. Nothing here is a test; a kernel this misses is compiled where it is first used."""
+"""Compile the numba kernels into their disk cache (``cache=True``) before the test suite, in
+two processes at once (``python .ci/warm_kernels.py 0`` and ``... 1``, one per core): a fresh
+clone compiles every kernel variant once (about a minute each for the local search's four:
+min-sum, task types, makespan, both), and the test workers then load them from the cache
+instead of compiling the same variant side by side. Nothing here is a test; a kernel this
+misses is compiled where it is first used."""
+
+import sys
 
 from mrta_opt.search.local_search import load_kernels, tiny_instance
 from mrta_opt.search.split import load_kernel as load_split
@@ -11,10 +13,15 @@ from mrta_opt.search.subsets import load_kernels as load_subsets
 from mrta_opt.search.two_opt import load_kernel as load_two_opt
 from mrta_opt.solvers import make
 
-for types, makespan in ((True, True), (False, True), (True, False), (False, False)):
-    load_kernels(tiny_instance(types=types, makespan=makespan))
-make("ga").prepare()  # the split and the insertion kernels
-load_split()
-load_subsets()
-load_two_opt()
-print("kernels compiled")
+lane = int(sys.argv[1]) if len(sys.argv) > 1 else None
+variants = ((False, False), (True, True), (False, True), (True, False))  # (types, makespan)
+for i, (types, makespan) in enumerate(variants):
+    if lane is None or i % 2 == lane:
+        load_kernels(tiny_instance(types=types, makespan=makespan))
+if lane in (None, 1):
+    make("ga").prepare()  # the split and the insertion kernels
+    load_split()
+if lane in (None, 0):
+    load_subsets()
+    load_two_opt()
+print(f"kernels compiled (lane {'all' if lane is None else lane})")
