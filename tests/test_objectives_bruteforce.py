@@ -98,19 +98,20 @@ SMALL = os.environ.get("MRTA_SMALL") == "1"
 
 
 def sizes(examples: int, max_sites: int = 7) -> list:
-    """The default run's size, and the slow suite's (500 examples, up to 8 sites; 150 of up
-    to 7 sites under ``MRTA_SMALL``)."""
+    """The default run's size, and the slow suite's (500 examples, up to 8 sites; 75 of up
+    to 7 sites under ``MRTA_SMALL``), drawn apart from the default run's cases."""
+    slow = (75, 7, "slow") if SMALL else (500, 8, "slow")
     return [
-        pytest.param((examples, max_sites), id="default"),
-        pytest.param((150, 7) if SMALL else (500, 8), id="slow", marks=pytest.mark.slow),
+        pytest.param((examples, max_sites, ""), id="default"),
+        pytest.param(slow, id="slow", marks=pytest.mark.slow),
     ]
 
 
 def check_property(name: str, size, check: Callable, strategy=None, **extra) -> None:
     """Run ``check(case, **drawn)`` on ``size = (examples, max_sites)`` cases, reproducibly."""
-    examples, max_sites = size
+    examples, max_sites, draw = size
 
-    @seed(zlib.crc32(name.encode()))
+    @seed(zlib.crc32(f"{name}{draw}".encode()))
     @settings(
         max_examples=examples,
         deadline=None,
@@ -302,7 +303,7 @@ def test_featured_cases_cover_every_kind() -> None:
         if case.feasible and inst.objective.value == "makespan" and inst.robot_specific:
             seen["makespan and robot costs, feasible"] += 1
 
-    check_property("coverage", (300, 7), tally)
+    check_property("coverage", (300, 7, ""), tally)
     wanted = ["sum", "makespan", "robot-specific", "identical", "types", "no types"]
     wanted += [f"robot costs {k}" for k in ROBOT_COST_KINDS]
     wanted += [f"budget {k}" for k in FEATURED_BUDGET_KINDS]

@@ -12,8 +12,9 @@ For each, against the brute force of :mod:`bruteforce` (independent of the model
 3. every heuristic's solution validates and costs at least the optimum; none says
    "infeasible" when a solution exists.
 
-The default run draws at least 100 examples per check; ``-m slow`` draws 1,000 (100 when
-``MRTA_SMALL=1``, as CI runs it). Examples are reproducible: a fixed seed per test, no database.
+The default run draws at least 100 examples per check; ``-m slow`` draws 1,000 others (50 when
+``MRTA_SMALL=1``, as CI runs it). Examples are reproducible: a fixed seed per test and size, no
+database.
 """
 
 from __future__ import annotations
@@ -78,11 +79,14 @@ def at_most(a: float, b: float) -> bool:
 class Size:
     examples: int
     max_sites: int
+    draw: str = ""  # salts the seed: the slow suite draws other cases than the default run
 
 
 def sizes(default: Size) -> list:
-    """The default-run size, and the slow suite's (1,000 examples; 100 under MRTA_SMALL)."""
-    slow = Size(100, 7) if SMALL else Size(1000, 8)
+    """The default-run size, and the slow suite's (1,000 examples of up to 8 sites; 50 of up
+    to 7 under MRTA_SMALL), drawn apart from the default run's cases (under MRTA_SMALL the
+    same seed would repeat the default run's first cases)."""
+    slow = Size(50, 7, "slow") if SMALL else Size(1000, 8, "slow")
     return [
         pytest.param(default, id="default"),
         pytest.param(slow, id="slow", marks=pytest.mark.slow),
@@ -94,7 +98,7 @@ def check_property(
 ) -> None:
     """Run ``check(case, **drawn)`` on ``size.examples`` cases, reproducibly."""
 
-    @seed(zlib.crc32(name.encode()))
+    @seed(zlib.crc32(f"{name}{size.draw}".encode()))
     @settings(
         max_examples=size.examples,
         deadline=None,
