@@ -975,7 +975,8 @@ def perturb_search(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_iter, seed, n_remov
         ok = ruin_recreate(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_remove, out, removed, sites)
         accept = False
         if ok:
-            descend(st, dat, cfg, qu, bk, scr, NA, NAs, tv, 1 << 40)
+            # np.int64: a literal argument would compile descend once more, for Literal[int]
+            descend(st, dat, cfg, qu, bk, scr, NA, NAs, tv, np.int64(1 << 40))
             new = total_cost(st, rc)
             temp = temp_from + (temp_to - temp_from) * it / max(1, n_iter - 1)
             if tv is None:
