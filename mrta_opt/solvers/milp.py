@@ -108,6 +108,7 @@ import datetime
 import math
 import os
 import threading
+import time
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -256,6 +257,13 @@ class _Outcome:
 
 
 # -- backends ----------------------------------------------------------------------------------
+#: A CBC verdict "infeasible" counts only from a solve that ended before this share of its
+#: time limit: CBC stopped by its clock can report infeasible (a known CBC 2.10 bug,
+#: or-tools#2480), and CI saw milp with CBC call a 150-site warm start optimal within 4 s
+#: whose bound elsewhere is 15% below it. Conservative: a true verdict at the very end is lost.
+CBC_TRUSTED_SHARE = 0.9
+
+
 class _Cbc:
     """CBC (or GLOP for LPs) through pywraplp; rows can be added between solves."""
 
@@ -324,15 +332,21 @@ class _Cbc:
         """One solve. For an LP, only a solve proved optimal carries a bound (its value): the
         primal value of a simplex stopped by its time limit bounds nothing."""
         pl, s = self.pywraplp, self.solver
-        s.SetTimeLimit(max(1, int(min(time_limit, 1e6) * 1000)))
+        limit_ms = max(1, int(min(time_limit, 1e6) * 1000))
+        s.SetTimeLimit(limit_ms)
         params = pl.MPSolverParameters()
         if not self.lp:
             params.SetDoubleParam(params.RELATIVE_MIP_GAP, self.rel_gap)
             if hint is not None:
                 s.SetHint(self.vars, [float(v) for v in hint])
+        start = time.perf_counter()
         with _backend_output(self.verbose):
             status = s.Solve(params)
         if status == pl.Solver.INFEASIBLE:
+            if time.perf_counter() - start >= CBC_TRUSTED_SHARE * limit_ms / 1000:
+                # CBC stopped by its clock may say "infeasible" (CBC 2.10, or-tools#2480): with
+                # the re-solve loop's cutoff row that would "prove" the incumbent optimal
+                return _Outcome("limit", bound=-math.inf)
             return _Outcome("infeasible")
         if status not in (pl.Solver.OPTIMAL, pl.Solver.FEASIBLE):
             bound = -math.inf if self.lp else s.Objective().BestBound()

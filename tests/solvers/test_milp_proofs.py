@@ -29,6 +29,54 @@ def test_time_limited_lp_is_not_a_bound():
     assert out.bound == -math.inf
 
 
+class _InfeasibleAtTheLimit:
+    """A CBC that runs to its time limit and then says "infeasible" (CBC 2.10's bug)."""
+
+    def __init__(self, solver, pywraplp):
+        self._solver, self._pl, self._ms = solver, pywraplp, 0
+
+    def SetTimeLimit(self, ms):  # noqa: N802 (pywraplp's name)
+        self._ms = ms
+        self._solver.SetTimeLimit(ms)
+
+    def Solve(self, params):  # noqa: N802
+        import time
+
+        time.sleep(self._ms / 1000)
+        return self._pl.Solver.INFEASIBLE
+
+    def __getattr__(self, name):
+        return getattr(self._solver, name)
+
+
+def test_cbc_saying_infeasible_at_its_time_limit_proves_nothing(monkeypatch):
+    """CI saw milp with CBC call a 150-site warm start optimal in 4 s, 15% above the bound
+    every other run reports: a round stopped by the clock said "infeasible" under the cutoff
+    row. Such a verdict is no proof; one well before the limit still is."""
+    inst = uniform(40, 5, n_robots=3)
+    form = TwoIndex(inst)
+    cbc = _Cbc(form.model, 1, 0.0)
+    cbc.solver = _InfeasibleAtTheLimit(cbc.solver, cbc.pywraplp)
+    out = cbc.solve(0.2)
+    assert out.kind == "limit" and out.bound == -math.inf and out.x is None
+
+    real = _Cbc(form.model, 1, 0.0)
+    real.set_cutoff(-1.0)  # nothing costs less than 0: truly infeasible, found at once
+    assert real.solve(30.0).kind == "infeasible"
+
+    original = _Cbc.solve
+
+    def lying(self, time_limit, hint=None):
+        if not self.lp:
+            self.solver = _InfeasibleAtTheLimit(self.solver, self.pywraplp)
+        return original(self, time_limit, hint)
+
+    monkeypatch.setattr(_Cbc, "solve", lying)
+    res = make("milp", dp_sites=0, backend="cbc").solve(inst, time_limit=3.0)
+    assert res.status is not Status.OPTIMAL and res.status is not Status.INFEASIBLE
+    assert res.solution is not None  # the warm start, unproven
+
+
 @pytest.mark.parametrize("backend", ["scip", "cbc"])
 def test_time_limited_milp_on_200_sites_reports_a_valid_bound(backend):
     """Every phase cut short by the clock: the bound stays below the solution, no 'optimal'."""
