@@ -105,3 +105,12 @@ def fleet_instance(
         budgets = [float(trips[k].max() * rng.uniform(0.6, 2.5)) for k in range(m)]
         return base.with_fleet(budget=budgets)
     return base
+
+
+def run_cli(capsys, *args):
+    """``mrta-opt ARGS`` in this process: ``(exit code, stdout, stderr)``."""
+    from mrta_opt.cli import main
+
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err

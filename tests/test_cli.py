@@ -7,19 +7,13 @@ import subprocess
 import sys
 
 import pytest
-from helpers import INSTANCES
+from helpers import INSTANCES, run_cli
 
 import mrta_opt
 from mrta_opt.cli import main
 from mrta_opt.io.results import JSON_KEYS, OPTIONAL_KEYS
 
 PAPER = str(INSTANCES / "paper-s0.vrp")
-
-
-def run_cli(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_solve_writes_json_sol_and_plot(tmp_path, capsys):

@@ -13,11 +13,10 @@ import threading
 import time
 
 import pytest
-from helpers import INSTANCES, ROOT, uniform
+from helpers import INSTANCES, ROOT, run_cli, uniform
 
 import mrta_opt
 from mrta_opt import cli, solvers
-from mrta_opt.cli import main
 from mrta_opt.io.results import JSON_KEYS
 
 PAPER = str(INSTANCES / "paper-s0.vrp")
@@ -32,12 +31,6 @@ def cli_process(*args: str, patch: str = "", timeout: float = 300) -> subprocess
     return subprocess.run(
         [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=timeout
     )
-
-
-def run_cli(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def progress_times(err: str) -> list[float]:

@@ -12,12 +12,11 @@ import math
 
 import numpy as np
 import pytest
-from helpers import INSTANCES
+from helpers import INSTANCES, run_cli
 
 import mrta_opt
 from mrta_opt import InstanceError, SolverError, Status
 from mrta_opt.bounds import _HeldKarp, point_bound
-from mrta_opt.cli import main
 from mrta_opt.io.distances import PAIR_TYPES, distance_matrix
 from mrta_opt.io.tsplib import write_points
 from mrta_opt.metrics import evaluate
@@ -229,12 +228,6 @@ def test_solvers_that_need_a_matrix_refuse_a_point_instance():
 
 
 # -- the command line -------------------------------------------------------------------------
-def run_cli(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_solves_without_a_matrix(tmp_path, capsys):
     path = tmp_path / "u.tsp"
     xy = np.vstack([[0, 0], np.random.default_rng(0).uniform(0, 1000, (300, 2))])

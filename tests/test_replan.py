@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 from bruteforce import optimum
-from helpers import INSTANCES
+from helpers import INSTANCES, run_cli
 
 import mrta_opt
 from mrta_opt import InputError, Instance, Solution, ValidationError, validate
@@ -335,12 +335,6 @@ def test_replanning_twice():
 
 
 # -- the command line -----------------------------------------------------------------------------
-def run_cli(capsys, *args):
-    code = main(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 @pytest.fixture(scope="module")
 def plan_json(tmp_path_factory):
     path = tmp_path_factory.mktemp("replan") / "plan.json"

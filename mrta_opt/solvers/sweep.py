@@ -116,9 +116,6 @@ class Sweep(BaseSolver):
     def prepare(self) -> None:
         self._router().prepare()
 
-    def prepare_for(self, instance) -> None:
-        self.prepare()
-
     def _solve(self, instance: Instance | PointInstance, ctx: Context) -> Result:
         m = instance.n_robots
         points = node_points(instance, dims=2)  # the coordinates, or an embedding of the costs
