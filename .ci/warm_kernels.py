@@ -12,6 +12,7 @@ import sys
 from mrta_opt.search.local_search import load_kernels, tiny_instance
 from mrta_opt.search.split import load_kernel as load_split
 from mrta_opt.search.subsets import load_kernels as load_subsets
+from mrta_opt.search.tsp import load_kernel as load_lk
 from mrta_opt.search.two_opt import load_kernel as load_two_opt
 from mrta_opt.solvers.ga import GeneticAlgorithm  # the module itself: mrta-opt may be installing
 
@@ -26,4 +27,5 @@ if lane in (None, 1):
 if lane in (None, 0):
     load_subsets()
     load_two_opt()
+    load_lk()
 print(f"kernels compiled (lane {'all' if lane is None else lane})")

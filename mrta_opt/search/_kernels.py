@@ -1020,14 +1020,17 @@ def perturb_search(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_iter, seed, n_remov
 
 
 @njit(cache=True)
-def nearest(cost, cand, k):
-    """``k`` nearest candidates (by ``cost[u, v]``) of every node ``u``, ``-1``-padded."""
-    n = cost.shape[0]
-    out = np.full((n, k), -1, dtype=np.int64)
+def nearest_of(cost, rows, cand, k):
+    """``(len(rows), k)``: for each node ``rows[i]``, the positions in ``cand`` of its ``k``
+    nearest candidates by ``cost[rows[i], cand[j]]`` (itself excluded), nearest first,
+    ``-1``-padded."""
+    out = np.full((rows.shape[0], k), -1, dtype=np.int64)
     dist = np.empty(k)
-    for u in range(n):
+    for i in range(rows.shape[0]):
+        u = rows[i]
         cnt = 0
-        for v in cand:
+        for c in range(cand.shape[0]):
+            v = cand[c]
             if v == u:
                 continue
             d = cost[u, v]
@@ -1040,8 +1043,19 @@ def nearest(cost, cand, k):
                 continue
             while j > 0 and dist[j - 1] > d:
                 dist[j] = dist[j - 1]
-                out[u, j] = out[u, j - 1]
+                out[i, j] = out[i, j - 1]
                 j -= 1
             dist[j] = d
-            out[u, j] = v
+            out[i, j] = c
+    return out
+
+
+@njit(cache=True)
+def nearest(cost, cand, k):
+    """``k`` nearest candidates (by ``cost[u, v]``) of every node ``u``, ``-1``-padded."""
+    out = nearest_of(cost, np.arange(cost.shape[0]), cand, k)
+    for u in range(out.shape[0]):
+        for j in range(k):
+            if out[u, j] >= 0:
+                out[u, j] = cand[out[u, j]]
     return out

@@ -24,7 +24,14 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    (temperature ``temperature`` x the mean arc cost of the start, falling linearly to 0 over
    the run; for the makespan on the change ``d longest + d total / m``), else undo it. After
    ``restart`` rounds without a new best the search restarts from the best solution.
-4. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
+4. Chained Lin-Kernighan on every route of the best solution
+   (:func:`mrta_opt.search.tsp.polish`), in its robot's own costs (symmetric ones; other routes
+   keep their order), then a descent of the moves above. The moves of step 2 settle who serves
+   which site but stop short of a good order on a long route; a new order keeps a route's sites
+   and service time, so it is feasible whatever the instance asks and never worsens the
+   objective. At 1,000 sites x 8 robots, where the optimum puts 993 sites on one robot, this
+   step took ``cluster-ls`` at 5 s from +1.49% to about +0.1% over LKH-3.
+5. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
    robots by tail exchanges that keep the budgets and sensors and do not worsen the objective;
    where it changed something, a descent and another uncross follow. If an exchange is blocked,
    the result's message says how many crossings are left.
@@ -33,9 +40,11 @@ If the paper's budget repair is stuck, the clustering is retried with the next f
 the nearest-task greedy serves as the start (the message says so).
 
 Stopping: under a time limit, the clock (and ``iterations`` if set; status ``TIME_LIMIT`` when
-the clock stopped it), keeping 3% of the limit for the final repair; without one,
-``iterations`` rounds (default 1000) or ``stall`` rounds without a new best, whichever comes
-first (about 30-50 ms on the paper's 49-site instances). Under a time limit the clock is also
+the clock stopped it): ruin-and-recreate until ``1 - lk_share`` of the limit, chained LK in the
+rest (shared among the routes by their sizes), keeping 3% of the limit for the final repair;
+without one, ``iterations`` rounds (default 1000) or ``stall`` rounds without a new best,
+whichever comes first, then ``lk_kicks`` kicks of chained LK per site of a route (about 30-50
+ms in all on the paper's 49-site instances). Under a time limit the clock is also
 read inside the start's 2-opt and budget repair, inside every descent (each few hundred moves)
 and between the crossing exchanges, so a large instance (a first descent of a second at 10,000
 sites) cannot overrun it. The kernels of a makespan or typed instance are compiled apart
@@ -63,6 +72,8 @@ from ..result import Result, Status
 from ..search.clustering import clustered_routes, load_kmeans
 from ..search.construct import fill_idle_robots, greedy_routes, repair_budgets
 from ..search.local_search import LocalSearch, load_kernels
+from ..search.tsp import load_kernel as load_lk
+from ..search.tsp import polish
 from ..search.uncross import uncross as uncross_routes
 from ..solution import Solution
 from .base import BaseSolver, Context
@@ -104,6 +115,10 @@ class ClusterLS(BaseSolver):
         Remove crossings between robots at the end (:func:`mrta_opt.search.uncross`).
     big_cluster
         Clusters larger than this start from nearest neighbour without the paper's 2-opt.
+    lk_share
+        Share of a time limit for chained Lin-Kernighan on the routes (step 4; 0: none).
+    lk_kicks
+        Without a time limit, chained LK's kicks per site of a route (0: no chained LK at all).
     """
 
     iterations: int | None = None
@@ -114,10 +129,13 @@ class ClusterLS(BaseSolver):
     restart: int | None = 200
     uncross: bool = True
     big_cluster: int = 300
+    lk_share: float = 0.5
+    lk_kicks: int = 3
 
     capabilities = frozenset({"sum", "makespan", ROBOT_COSTS, TASK_TYPES})
     description = (
-        "the paper's clusters + budget-feasible local search, ruin-and-recreate, crossing repair"
+        "the paper's clusters + budget-feasible local search, ruin-and-recreate, chained LK, "
+        "crossing repair"
     )
 
     def __post_init__(self) -> None:
@@ -128,12 +146,15 @@ class ClusterLS(BaseSolver):
         check_int("restart", self.restart, 1, allow_none=True)
         check_int("big_cluster", self.big_cluster, 1)
         check_number("temperature", self.temperature, 0)
+        check_number("lk_share", self.lk_share, 0, below=1)
+        check_int("lk_kicks", self.lk_kicks, 0)
         check_bool("uncross", self.uncross)
 
     # -- the solve ------------------------------------------------------------------------------
     def prepare(self) -> None:
         load_kmeans()
         load_kernels()
+        load_lk()
 
     def prepare_for(self, instance: Instance) -> None:
         self.prepare()
@@ -145,8 +166,15 @@ class ClusterLS(BaseSolver):
         reserve = _RESERVE * ctx.time_limit if (timed and self.uncross) else 0.0
         expired = ctx.expired if timed else None
 
-        def search_over() -> bool:
+        lk = self.lk_share > 0 and self.lk_kicks > 0
+        # ruin-and-recreate ends where chained LK's share of the time limit begins
+        rr_limit = ctx.time_limit * (1 - self.lk_share if lk else 1) if timed else None
+
+        def over() -> bool:
             return ctx.time_left() <= reserve
+
+        def search_over() -> bool:
+            return over() or (rr_limit is not None and ctx.elapsed() >= rr_limit)
 
         routes, message = self.start(instance, ctx.seed, stop=expired)
         if routes is None:
@@ -172,9 +200,9 @@ class ClusterLS(BaseSolver):
                 break
             n = _CHUNK if total is None else min(_CHUNK, total - done)
             if timed:  # temperature by elapsed time; the last chunk may overrun a little
-                frac0 = min(1.0, ctx.elapsed() / ctx.time_limit)
+                frac0 = min(1.0, ctx.elapsed() / rr_limit)
                 per = ctx.elapsed() / max(1, done) if done else 0.0
-                frac1 = min(1.0, frac0 + n * per / ctx.time_limit)
+                frac1 = min(1.0, frac0 + n * per / rr_limit)
             else:
                 frac0, frac1 = done / total, (done + n) / total
             new_best, series = ls.perturb(
@@ -199,6 +227,23 @@ class ClusterLS(BaseSolver):
                 ls.load(ls.best_routes())  # restart from the best solution
                 since_restart = 0
         routes = ls.best_routes()
+        if lk:
+
+            def descend(polished: list[list[int]]) -> list[list[int]]:
+                ls.load(polished)
+                ls.descend(stop=over if timed else None)
+                return ls.routes
+
+            routes = polish(
+                instance,
+                routes,
+                descend,
+                seconds=max(0.0, ctx.time_left() - reserve) if timed else None,
+                kicks_per_site=None if timed else self.lk_kicks,
+                seed=ctx.seed,
+                stop=over if timed else None,
+            )
+            trace["best_cost"].append(ls.objective_value)
 
         if self.uncross and instance.coords is not None:
             routes, left = self._uncross(instance, routes, ls, stop=expired)

@@ -37,7 +37,10 @@ Stop
     read between offspring, between the memetic step's descents and splits, and inside the
     descents; a split (O(n m) in the default case, milliseconds at 10,000 sites; O(n^2 m)
     without budgets otherwise) starts only if the time left exceeds the longest split so far.
-    The first chromosome is always evaluated.
+    The first chromosome is always evaluated. The memetic GA then reorders the best solution's
+    routes by chained Lin-Kernighan (:func:`mrta_opt.search.tsp.polish`; feasible whatever the
+    instance asks, and never worse): in the last ``lk_share`` of a time limit (the generations
+    stop before it), or with ``lk_kicks`` kicks per site of a route without one.
     The trace ``best_cost`` has the best objective value (the total cost, or the longest route
     for the makespan) after every generation (index 0: the initial population), ``time_s`` the
     seconds since the start of the solve at that point.
@@ -91,6 +94,8 @@ from ..result import Result, Status
 from ..search.local_search import LocalSearch, load_kernels, tiny_instance
 from ..search.split import giant_tour, split
 from ..search.split import load_kernel as load_split_kernel
+from ..search.tsp import load_kernel as load_lk
+from ..search.tsp import polish
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .common import check_bool, check_int, check_number, check_probability
@@ -125,6 +130,11 @@ class GeneticAlgorithm(BaseSolver):
         ``False``: a plain GA (the paper's Shao baseline): random starts, no memetic step.
     smoothness_weight
         Fitness = distance + this × turning angle (rad); > 0 turns the memetic step off.
+    lk_share
+        Share of a time limit kept for chained Lin-Kernighan on the best solution's routes
+        (:func:`mrta_opt.search.tsp.polish`; the memetic GA only).
+    lk_kicks
+        Without a time limit, chained LK's kicks per site of a route (0: no chained LK at all).
     """
 
     population_size: int = 30
@@ -136,6 +146,8 @@ class GeneticAlgorithm(BaseSolver):
     stall_generations: int | None = 100
     local_search: bool = True
     smoothness_weight: float = 0.0
+    lk_share: float = 0.3
+    lk_kicks: int = 3
 
     description = (
         "memetic genetic algorithm: giant tours split optimally (Prins), OX, mutation, local search"
@@ -160,9 +172,12 @@ class GeneticAlgorithm(BaseSolver):
         check_int("stall_generations", self.stall_generations, 1, allow_none=True)
         check_bool("local_search", self.local_search)
         check_number("smoothness_weight", self.smoothness_weight, 0)
+        check_number("lk_share", self.lk_share, 0, below=1)
+        check_int("lk_kicks", self.lk_kicks, 0)
 
     def prepare(self) -> None:
         load_kernels()
+        load_lk()
         load_split_kernel()  # the one kernel, for the hard and the penalised split alike
         for tiny in (tiny_instance(), tiny_instance(types=True)):  # the insertion kernel
             _insertion_tour(tiny, np.asarray(tiny.sites), lambda: False)
@@ -188,6 +203,9 @@ class GeneticAlgorithm(BaseSolver):
             plain=not self.local_search,
             smoothness_weight=w,
         )
+        lk = memetic and self.lk_share > 0 and self.lk_kicks > 0
+        if lk and ctx.time_limit is not None:  # the generations end where chained LK begins
+            search.phase_end = ctx.time_limit * (1 - self.lk_share)
         pop = search.initial_population(self.population_size)
         if not pop:
             return Result(
@@ -256,7 +274,21 @@ class GeneticAlgorithm(BaseSolver):
                     f"{stop})"
                 ),
             )
-        solution = Solution.from_indices(instance, best.routes)
+        routes = best.routes
+        if lk:
+            timed = ctx.time_limit is not None
+            routes = polish(
+                instance,
+                routes,
+                search.improve,
+                seconds=max(0.0, ctx.time_left()) if timed else None,
+                kicks_per_site=None if timed else self.lk_kicks,
+                seed=ctx.seed,
+                stop=ctx.expired if timed else None,
+            )
+            if timed:
+                stop = "time limit"
+        solution = Solution.from_indices(instance, routes)
         ctx.report(best_cost=search.value_of(solution))
         return Result(
             solution,
@@ -353,6 +385,7 @@ class _Search:
         self.smoothness_weight = smoothness_weight
         self.tried = 0
         self.split_s = 0.0  # the longest split so far (ms at 10^4 sites; seconds if quadratic)
+        self.phase_end: float | None = None  # seconds into the solve when the generations end
         self.improve = _improver(instance, ctx.expired if ctx.time_limit is not None else None)
         self.default = (
             instance.objective is Objective.SUM
@@ -369,6 +402,8 @@ class _Search:
 
     def out_of_time(self) -> bool:
         """True when the time left cannot fit another split (the clock, if there is one)."""
+        if self.phase_end is not None and self.ctx.elapsed() >= self.phase_end:
+            return True
         return self.ctx.time_left() <= self.split_s
 
     def _split(self, tour: np.ndarray, instance: Instance | None = None):

@@ -79,6 +79,9 @@ def test_never_below_the_brute_force_optimum(seed):
         ("restart", True),
         ("uncross", "yes"),
         ("big_cluster", 0),
+        ("lk_share", 1.0),
+        ("lk_share", -0.1),
+        ("lk_kicks", -1),
     ],
 )
 def test_bad_options_name_the_option(option, value):

@@ -1,0 +1,357 @@
+"""Compiled (numba) kernels of :mod:`mrta_opt.search.tsp`: chained Lin-Kernighan on one closed
+tour with symmetric costs.
+
+The tour is an array ``t`` of local node numbers ``0..n-1`` (node ``a`` is matrix index
+``nodes[a]``; ``C[nodes[a], nodes[b]]`` its cost to ``b``) and its inverse ``pos``. A
+Lin-Kernighan move is a sequence of *flips* (Applegate et al., "Chained Lin-Kernighan for large
+traveling salesman problems", 2003): with ``t2`` the successor of ``t1``, each step picks
+``t3`` among ``t2``'s candidates whose edge keeps the running gain ``G - c(t2, t3)`` positive,
+removes the edge ``(t4, t3)`` with ``t4`` the predecessor of ``t3``, and reverses the path
+``t2 .. t4``; the tour is then a Hamiltonian cycle again, with ``(t1, t4)`` as the closing edge
+and ``t4`` as the next step's ``t2``. ``t3`` is the candidate that maximises ``g + c(t4, t3)``
+(the lookahead rule of Lin and Kernighan); the first ``len(breadth)`` steps try their
+``breadth[l]`` best choices in turn (backtracking), the deeper ones the best only. An edge
+added in the move is never removed in it, nor a removed one added back. The move keeps its
+prefix with the best closing gain (if positive) and undoes the rest.
+Reversals take the shorter side of the cycle, so a flip costs at most ``n / 2`` swaps.
+
+Chained LK: from a local optimum (don't-look bits: a node is examined again only when an
+edge at it changed), a kick exchanges two adjacent random segments of at most ``seg`` nodes
+each (a double bridge), LK repairs the tour from the kick's endpoints, and the result is kept if
+it is no costlier than before the kick, else the tour before the kick is restored.
+``np.random`` is numba's own generator, seeded by the caller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def is_symmetric(C, nodes):
+    """Whether ``C`` is symmetric on ``nodes`` (exactly)."""
+    n = nodes.shape[0]
+    for a in range(n):
+        for b in range(a + 1, n):
+            if C[nodes[a], nodes[b]] != C[nodes[b], nodes[a]]:
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _step(t, pos, n, a, d):
+    """The node after ``a`` in direction ``d`` (``+1`` or ``-1``)."""
+    p = pos[a] + d
+    if p == n:
+        p = 0
+    elif p < 0:
+        p = n - 1
+    return t[p]
+
+
+@njit(cache=True)
+def _reverse(t, pos, n, i, j):
+    """Reverse the cyclic interval of positions ``i..j`` (upwards, inclusive), or the rest of
+    the cycle when that is shorter: the same cycle either way. Its own inverse."""
+    ln = j - i
+    if ln < 0:
+        ln += n
+    ln += 1
+    if 2 * ln > n:
+        i, j = j + 1, i - 1
+        if i >= n:
+            i -= n
+        if j < 0:
+            j += n
+        ln = n - ln
+    for _ in range(ln // 2):
+        a = t[i]
+        b = t[j]
+        t[i] = b
+        pos[b] = i
+        t[j] = a
+        pos[a] = j
+        i += 1
+        if i == n:
+            i = 0
+        j -= 1
+        if j < 0:
+            j = n - 1
+
+
+@njit(cache=True, inline="always")
+def _c(C, nodes, a, b):
+    return C[nodes[a], nodes[b]]
+
+
+@njit(cache=True, inline="always")
+def _tabu(ed, nf, t2, c3, c4):
+    """Whether the step adding ``t2-c3`` and removing ``c4-c3`` re-adds an edge the move
+    removed or removes one it added (``ed[2i]``: removed, ``ed[2i+1]``: added, after ``nf``
+    flips)."""
+    for e in range(2 * nf + 1):
+        a, b = ed[e, 0], ed[e, 1]
+        if e % 2 == 0:
+            if (a == t2 and b == c3) or (a == c3 and b == t2):
+                return True
+        elif (a == c4 and b == c3) or (a == c3 and b == c4):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _flip(t, pos, n, t2, t4, d, flips, nf):
+    """Reverse the path ``t2 .. t4`` (direction ``d``); record the interval for undo."""
+    if d == 1:
+        i, j = pos[t2], pos[t4]
+    else:
+        i, j = pos[t4], pos[t2]
+    _reverse(t, pos, n, i, j)
+    flips[nf, 0] = i
+    flips[nf, 1] = j
+
+
+@njit(cache=True, inline="always")
+def _choices(t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, lv):
+    """The next step's choices from ``t2`` (direction ``d``, running gain ``G``, after ``nf``
+    flips), best lookahead value first, into ``a3[lv]``, ``av[lv]``; returns how many."""
+    nxt = _step(t, pos, n, t2, d)
+    na = 0
+    for c in range(cand.shape[1]):
+        c3 = cand[t2, c]
+        if c3 < 0:
+            break
+        g = G - _c(C, nodes, t2, c3)
+        if g <= eps:
+            break  # candidates are nearest first: the rest have no positive gain either
+        if c3 == t1 or c3 == nxt:
+            continue
+        c4 = _step(t, pos, n, c3, -d)
+        if nf > 0 and _tabu(ed, nf, t2, c3, c4):
+            continue
+        v = g + _c(C, nodes, c4, c3)
+        i = na
+        na += 1
+        while i > 0 and av[lv, i - 1] < v:
+            av[lv, i] = av[lv, i - 1]
+            a3[lv, i] = a3[lv, i - 1]
+            i -= 1
+        av[lv, i] = v
+        a3[lv, i] = c3
+    return na
+
+
+@njit(cache=True, inline="always")
+def _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf):
+    """The step adding ``t2-t3``: flip ``t2 .. t4``; returns ``t4`` and the new direction."""
+    t4 = _step(t, pos, n, t3, -d)
+    _flip(t, pos, n, t2, t4, d, flips, nf)
+    nf += 1
+    ed[2 * nf - 1, 0] = t2  # added
+    ed[2 * nf - 1, 1] = t3
+    ed[2 * nf, 0] = t4  # removed
+    ed[2 * nf, 1] = t3
+    touched[2 * nf] = t3
+    touched[2 * nf + 1] = t4
+    return t4, (1 if _step(t, pos, n, t1, 1) == t4 else -1)
+
+
+@njit(cache=True)
+def _scratch(levels, k):
+    """Scratch of :func:`_lk_move`: each backtracking step's choices (the last row: the deeper
+    steps'), how many and which is next, its ``t2``, direction, gain and best closing."""
+    return (
+        np.empty((levels + 1, k), dtype=np.int64), np.empty((levels + 1, k)),
+        np.zeros(levels, dtype=np.int64), np.zeros(levels, dtype=np.int64),
+        np.empty(levels, dtype=np.int64), np.empty(levels, dtype=np.int64), np.empty(levels),
+        np.empty(levels), np.zeros(levels, dtype=np.int64),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps):
+    """One LK move from ``t1`` with ``t2`` its neighbour in direction ``d0``. Returns
+    ``(gain, touched count)``: the tour is improved by ``gain > 0`` and ``touched[:count]`` are
+    the nodes whose edges changed, or the tour is as before and the gain is 0.
+
+    ``breadth[l]`` alternatives are tried at step ``l`` for the first ``len(breadth)`` steps
+    (backtracking), one (the best) at the deeper ones. ``ws``: scratch (:func:`_scratch`)."""
+    levels = breadth.shape[0]
+    a3, av, na, ai, t2s, ds, Gs, bs, bf = ws
+    bs[0] = eps  # bs[l], bf[l]: the best closing gain before step l, and after how many flips
+    bf[0] = 0
+    ai[0] = 0
+    t2 = _step(t, pos, n, t1, d0)
+    ed[0, 0] = t1  # ed[2i]: the removed edges, ed[2i + 1]: the added ones
+    ed[0, 1] = t2
+    touched[0] = t1
+    touched[1] = t2
+    t2s[0], ds[0], Gs[0] = t2, d0, _c(C, nodes, t1, t2)
+    na[0] = _choices(t1, t2, d0, Gs[0], t, pos, n, C, nodes, cand, ed, 0, eps, a3, av, 0)
+    lv = 0  # flips applied = the step being chosen
+    while True:
+        if ai[lv] >= min(na[lv], breadth[lv]):  # this step's alternatives are exhausted
+            if bf[lv] > 0:  # a shorter prefix gains: keep it
+                for f in range(lv - 1, bf[lv] - 1, -1):
+                    _reverse(t, pos, n, flips[f, 0], flips[f, 1])
+                return bs[lv], 2 * bf[lv] + 2
+            if lv == 0:
+                return 0.0, 0
+            lv -= 1
+            _reverse(t, pos, n, flips[lv, 0], flips[lv, 1])
+            continue
+        t3 = a3[lv, ai[lv]]
+        G = av[lv, ai[lv]]
+        ai[lv] += 1
+        t4, d = _apply(t1, t2s[lv], ds[lv], t3, t, pos, n, flips, touched, ed, lv)
+        nf = lv + 1
+        best, best_f = bs[lv], bf[lv]  # the best closing of the steps before
+        gain = G - _c(C, nodes, t4, t1)
+        if gain > best:
+            best, best_f = gain, nf
+        if nf < levels and nf < max_depth:  # a backtracking step: list its alternatives
+            t2s[nf], ds[nf], Gs[nf], bs[nf], bf[nf] = t4, d, G, best, best_f
+            na[nf] = _choices(t1, t4, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, nf)
+            ai[nf] = 0
+            if na[nf] > 0:
+                lv = nf
+                continue
+        else:  # the deeper steps: the best choice each, to max_depth
+            t2 = t4
+            while nf < max_depth:
+                m = _choices(t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, levels)
+                if m == 0:
+                    break
+                t3, G = a3[levels, 0], av[levels, 0]
+                t2, d = _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf)
+                nf += 1
+                gain = G - _c(C, nodes, t2, t1)
+                if gain > best:
+                    best, best_f = gain, nf
+        # keep the best prefix; or, with nothing gained on this branch, go back to step lv's
+        # tour for its next alternative
+        for f in range(nf - 1, (best_f if best_f > 0 else lv) - 1, -1):
+            _reverse(t, pos, n, flips[f, 0], flips[f, 1])
+        if best_f > 0:
+            return best, 2 * best_f + 2
+
+
+@njit(cache=True)
+def lk_descent(
+    t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth, eps
+):
+    """LK moves until no queued node (don't-look bits ``active``, FIFO ``queue`` with head and
+    count ``qs``) starts one; returns the total gain."""
+    n = t.shape[0]
+    total = 0.0
+    while qs[1] > 0:
+        t1 = queue[qs[0]]
+        qs[0] = (qs[0] + 1) % n
+        qs[1] -= 1
+        active[t1] = False
+        for d0 in (1, -1):
+            gain, nt = _lk_move(
+                t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps
+            )
+            if gain > 0.0:
+                total += gain
+                for i in range(nt):
+                    v = touched[i]
+                    if not active[v]:
+                        active[v] = True
+                        queue[(qs[0] + qs[1]) % n] = v
+                        qs[1] += 1
+                break
+    return total
+
+
+@njit(cache=True)
+def tour_cost(t, C, nodes):
+    n = t.shape[0]
+    s = 0.0
+    for p in range(n):
+        s += C[nodes[t[p]], nodes[t[(p + 1) % n]]]
+    return s
+
+
+@njit(cache=True)
+def _push(v, active, queue, qs, n):
+    if not active[v]:
+        active[v] = True
+        queue[(qs[0] + qs[1]) % n] = v
+        qs[1] += 1
+
+
+@njit(cache=True)
+def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, seg, breadth, max_depth, eps, work):
+    """``n_kicks`` kicks of chained LK on the tour ``t`` (a local optimum or not: a first LK
+    descent from every node runs when ``work[0]`` holds no cost yet, ``NaN``); ``work`` keeps the
+    current cost between calls. Returns the tour's cost; the tour never gets costlier."""
+    np.random.seed(seed)  # noqa: NPY002 (numba's generator)
+    n = t.shape[0]
+    active = np.zeros(n, dtype=np.bool_)
+    queue = np.zeros(n, dtype=np.int64)
+    qs = np.zeros(2, dtype=np.int64)
+    flips = np.zeros((max_depth + 1, 2), dtype=np.int64)
+    ed = np.zeros((2 * max_depth + 2, 2), dtype=np.int64)
+    ws = _scratch(breadth.shape[0], cand.shape[1])
+    touched = np.zeros(2 * max_depth + 2, dtype=np.int64)
+    if np.isnan(work[0]):
+        for p in range(n):
+            _push(t[p], active, queue, qs, n)
+        lk_descent(
+            t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth,
+            eps,
+        )  # fmt: skip
+        work[0] = tour_cost(t, C, nodes)
+    cur = work[0]
+    if n < 8:
+        return cur
+    seg = max(1, min(seg, (n - 2) // 2))
+    bt = t.copy()
+    bp = pos.copy()
+    tmp = np.empty(2 * seg, dtype=np.int64)
+    for _ in range(n_kicks):
+        # double bridge: x A B y -> x B A y, A and B of 1..seg nodes each
+        p0 = np.random.randint(n)  # noqa: NPY002
+        l1 = 1 + np.random.randint(seg)  # noqa: NPY002
+        l2 = 1 + np.random.randint(seg)  # noqa: NPY002
+        x = t[p0]
+        a0 = t[(p0 + 1) % n]
+        a1 = t[(p0 + l1) % n]
+        b0 = t[(p0 + l1 + 1) % n]
+        b1 = t[(p0 + l1 + l2) % n]
+        y = t[(p0 + l1 + l2 + 1) % n]
+        delta = (
+            _c(C, nodes, x, b0)
+            + _c(C, nodes, b1, a0)
+            + _c(C, nodes, a1, y)
+            - _c(C, nodes, x, a0)
+            - _c(C, nodes, a1, b0)
+            - _c(C, nodes, b1, y)
+        )
+        for i in range(l2):
+            tmp[i] = t[(p0 + l1 + 1 + i) % n]
+        for i in range(l1):
+            tmp[l2 + i] = t[(p0 + 1 + i) % n]
+        for i in range(l1 + l2):
+            q = (p0 + 1 + i) % n
+            t[q] = tmp[i]
+            pos[tmp[i]] = q
+        for v in (x, a0, a1, b0, b1, y):
+            _push(v, active, queue, qs, n)
+        gain = lk_descent(
+            t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth,
+            eps,
+        )  # fmt: skip
+        new = cur + delta - gain
+        if new <= cur:  # keep it (and bring the backup up to date)
+            cur = new
+            bt[:] = t
+            bp[:] = pos
+        else:
+            t[:] = bt
+            pos[:] = bp
+    work[0] = cur
+    return cur

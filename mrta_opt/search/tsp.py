@@ -1,0 +1,200 @@
+"""Routing one robot's sites well: chained Lin-Kernighan on a closed route (a TSP through the
+depot), for symmetric costs.
+
+The local search's 2-opt and or-opt moves, with ruin-and-recreate, settle who serves which site
+but stop short of a good order on a long route: at 1,000 sites x 8 robots the min-sum optimum
+puts 993 sites on one robot, and the whole gap to LKH-3 was that route's order.
+:func:`improve_route` runs chained LK (:mod:`mrta_opt.search._lk`) on it. A new order keeps
+a route's sites and its service time, so a shorter route is still within its budget and
+serves the same sensors: the move is feasible whatever the instance asks, and it never
+lengthens a route, so neither objective gets worse.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .._jit import lazy_module
+from ..instance import Instance
+
+K = lazy_module("mrta_opt.search._lk")
+KS = lazy_module("mrta_opt.search._kernels")  # the local search's: its neighbour lists
+
+#: candidates per node (its nearest nodes on the route)
+CANDIDATES = 8
+#: alternatives tried for an LK move's first steps (backtracking), one at the deeper ones
+BREADTH = (5,)
+#: flips at most in one LK move
+MAX_DEPTH = 50
+#: longest segment a kick moves
+SEGMENT = 30
+#: kicks per call into the kernel (the clock is read between)
+_CHUNK = 200
+
+
+class TourImprover:
+    """Chained LK on one closed route, kept between calls so that it can run in slices.
+
+    Parameters
+    ----------
+    cost
+        The robot's ``(n, n)`` cost matrix (symmetric).
+    route
+        The route's sites (matrix indices), in order; the depot is added at both ends.
+    depot
+        The depot's matrix index.
+    seed
+        Seeds the kicks.
+    """
+
+    def __init__(self, cost: np.ndarray, route: Sequence[int], depot: int, *, seed: int = 0):
+        # read-only, C-contiguous: the kernels see one array type, so they compile once
+        self.cost = np.ascontiguousarray(cost, dtype=float).view()
+        self.cost.setflags(write=False)
+        self.depot = int(depot)
+        self.nodes = np.array([depot, *route], dtype=np.int64)
+        n = self.nodes.size
+        self.t = np.arange(n, dtype=np.int64)
+        self.pos = np.arange(n, dtype=np.int64)
+        #: whether the route's costs are symmetric; chained LK runs only if they are
+        self.symmetric = bool(K.is_symmetric(self.cost, self.nodes))
+        # each node's nearest on the route, by position in ``nodes``
+        self.cand = KS.nearest_of(self.cost, self.nodes, self.nodes, CANDIDATES)
+        self.work = np.full(1, np.nan)
+        self.seed = int(seed)
+        self.kicks = 0
+        scale = float(np.mean(self.cost[self.depot, self.nodes])) if n > 1 else 1.0
+        self.eps = 1e-9 * max(1.0, scale)
+
+    def run(self, kicks: int) -> float:
+        """``kicks`` more kicks (the first call descends to an LK local optimum first); returns
+        the route's cost (unchanged when its costs are not symmetric)."""
+        if not self.symmetric:
+            return _cost(self.cost, self.depot, self.route)
+        seed = (self.seed * 1_000_003 + self.kicks * 7919 + 17) % (2**31 - 1)
+        self.kicks += int(kicks)
+        return float(
+            K.chained_lk(
+                self.t,
+                self.pos,
+                self.cost,
+                self.nodes,
+                self.cand,
+                int(kicks),
+                int(seed),
+                SEGMENT,
+                np.array(BREADTH, dtype=np.int64),
+                MAX_DEPTH,
+                self.eps,
+                self.work,
+            )  # fmt: skip
+        )
+
+    @property
+    def route(self) -> list[int]:
+        """The route's sites in the improved order (from the depot)."""
+        p = int(self.pos[0])
+        order = np.concatenate([self.t[p + 1 :], self.t[:p]])
+        return self.nodes[order].tolist()
+
+
+def improve_route(
+    cost: np.ndarray,
+    route: Sequence[int],
+    depot: int,
+    *,
+    kicks: int,
+    seed: int = 0,
+    stop: Callable[[], bool] | None = None,
+) -> list[int]:
+    """``route`` reordered by chained LK with ``kicks`` kicks, or fewer if ``stop()`` (a
+    clock, read every few hundred kicks) turns true; never costlier than ``route``, and
+    ``route`` itself where the costs on it are not symmetric."""
+    return improve_routes([cost], [route], depot, kicks=[kicks], seed=seed, stop=stop)[0]
+
+
+def improve_routes(
+    costs: Sequence[np.ndarray],
+    routes: Sequence[Sequence[int]],
+    depot: int,
+    *,
+    kicks: Sequence[int] | None = None,
+    seconds: float | None = None,
+    seed: int = 0,
+    stop: Callable[[], bool] | None = None,
+) -> list[list[int]]:
+    """Each route reordered by chained LK in its robot's costs ``costs[k]``: ``kicks[k]``
+    kicks, or, with ``seconds``, that much time shared among the routes in proportion to
+    their sizes (the time a route leaves unused goes to the next); either way no longer than
+    ``stop()`` (a clock) allows. A route never gets costlier; routes of fewer than three sites,
+    and routes whose costs are not symmetric, come back as they were."""
+    if kicks is None and seconds is None:
+        raise ValueError("improve_routes: give kicks or seconds")
+    out = [list(r) for r in routes]
+    order = sorted(range(len(routes)), key=lambda k: -len(routes[k]))
+    todo = [k for k in order if len(routes[k]) >= 3]
+    left = sum(len(routes[k]) for k in todo)
+    end = None if seconds is None else time.perf_counter() + seconds
+    for k in todo:
+        if stop is not None and stop():
+            break
+        imp = TourImprover(costs[k], routes[k], depot, seed=seed + k)
+        if not imp.symmetric:
+            continue
+        imp.run(0)
+        if end is not None:
+            until = time.perf_counter() + (end - time.perf_counter()) * len(routes[k]) / left
+        cap = None if kicks is None else int(kicks[k])
+        done = 0
+        while cap is None or done < cap:
+            if stop is not None and stop():
+                break
+            if end is not None and time.perf_counter() >= until:
+                break
+            n = _CHUNK if cap is None else min(_CHUNK, cap - done)
+            imp.run(n)
+            done += n
+        left -= len(routes[k])
+        new = imp.route
+        if _cost(costs[k], depot, new) <= _cost(costs[k], depot, routes[k]):
+            out[k] = new
+    return out
+
+
+def _cost(cost: np.ndarray, depot: int, route: Sequence[int]) -> float:
+    r = np.array([depot, *route, depot], dtype=np.int64)
+    return float(cost[r[:-1], r[1:]].sum())
+
+
+def load_kernel() -> None:
+    """Compile (or load from the disk cache) the kernels, on a tiny tour."""
+    angle = np.linspace(0.0, 2 * np.pi, 10, endpoint=False)
+    xy = np.column_stack([np.cos(angle), np.sin(angle)])
+    c = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    improve_route(c, [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
+
+
+def polish(
+    instance: Instance,
+    routes: Sequence[Sequence[int]],
+    descend: Callable[[list[list[int]]], list[list[int]]],
+    *,
+    seconds: float | None = None,
+    kicks_per_site: int | None = None,
+    seed: int = 0,
+    stop: Callable[[], bool] | None = None,
+) -> list[list[int]]:
+    """A solution's routes each reordered by chained LK in its robot's own costs
+    (:func:`improve_routes`: ``seconds`` shared among the routes, else ``kicks_per_site`` x the
+    route's sites; no longer than ``stop()``, a clock, allows), then ``descend(routes)``: the
+    local search's moves between routes (:class:`~mrta_opt.search.local_search.LocalSearch`).
+    Keeps every budget and sensor and never worsens the objective."""
+    costs = [instance.costs_of(k) for k in range(instance.n_robots)]
+    kicks = None if kicks_per_site is None else [kicks_per_site * len(r) for r in routes]
+    out = improve_routes(
+        costs, routes, instance.depot, kicks=kicks, seconds=seconds, seed=seed, stop=stop
+    )
+    return descend(out)
