@@ -10,8 +10,8 @@ of the whole instance, so it plans 100,000 sites (``capabilities``: ``sum``, ``n
 2. Each sector is a single-robot instance with its own cost matrix, ``(n/m + 1)^2`` entries
    (a :class:`~mrta_opt.points.PointInstance` computes it from the coordinates; an
    :class:`~mrta_opt.Instance` gives its rows and columns), solved by the registered
-   ``cluster-ls`` (local search with ruin-and-recreate; ``iterations`` rounds, or under a time
-   limit an equal share of the time left each).
+   ``cluster-ls`` (local search with ruin-and-recreate, then chained Lin-Kernighan;
+   ``iterations`` rounds, or under a time limit an equal share of the time left each).
 3. The longest routes go to the largest budgets. On an :class:`~mrta_opt.Instance` a route
    over its budget is repaired as ``cluster-2opt`` does (sites move to other routes) and the
    crossings that made are removed by :func:`~mrta_opt.search.uncross.uncross`; on a
