@@ -177,6 +177,20 @@ def load_kernel() -> None:
     improve_route(c, [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
 
 
+def worth_polishing(instance: Instance, pairs: int = 4096) -> bool:
+    """Whether chained LK may reorder ``instance``'s routes: every robot's costs look symmetric
+    (the depot's row and column compared in full, ``pairs`` random pairs besides). A cheap
+    screen for the solvers' time split (robots that start away from the depot, asymmetric
+    matrices); each route is checked exactly before LK touches it."""
+    rng = np.random.default_rng(0)
+    n, d = instance.n_nodes, instance.depot
+    i, j = rng.integers(n, size=pairs), rng.integers(n, size=pairs)
+    return all(
+        np.array_equal(c[d, :], c[:, d]) and np.array_equal(c[i, j], c[j, i])
+        for c in instance.cost_classes
+    )
+
+
 def polish(
     instance: Instance,
     routes: Sequence[Sequence[int]],

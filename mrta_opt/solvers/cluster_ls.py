@@ -29,8 +29,10 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    keep their order), then a descent of the moves above. The moves of step 2 settle who serves
    which site but stop short of a good order on a long route; a new order keeps a route's sites
    and service time, so it is feasible whatever the instance asks and never worsens the
-   objective. At 1,000 sites x 8 robots, where the optimum puts 993 sites on one robot, this
-   step took ``cluster-ls`` at 5 s from +1.49% to about +0.1% over LKH-3.
+   objective. Skipped where the costs are not symmetric (robots that start away from the
+   depot, asymmetric matrices): ruin-and-recreate then has the whole time limit. At 1,000
+   sites x 8 robots, where the optimum puts 993 sites on one robot, this step took
+   ``cluster-ls`` at 5 s from +1.49% to +0.24% over LKH-3 (``benchmarks/bench_lkh3.py``).
 5. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
    robots by tail exchanges that keep the budgets and sensors and do not worsen the objective;
    where it changed something, a descent and another uncross follow. If an exchange is blocked,
@@ -73,7 +75,7 @@ from ..search.clustering import clustered_routes, load_kmeans
 from ..search.construct import fill_idle_robots, greedy_routes, repair_budgets
 from ..search.local_search import LocalSearch, load_kernels
 from ..search.tsp import load_kernel as load_lk
-from ..search.tsp import polish
+from ..search.tsp import polish, worth_polishing
 from ..search.uncross import uncross as uncross_routes
 from ..solution import Solution
 from .base import BaseSolver, Context
@@ -166,7 +168,7 @@ class ClusterLS(BaseSolver):
         reserve = _RESERVE * ctx.time_limit if (timed and self.uncross) else 0.0
         expired = ctx.expired if timed else None
 
-        lk = self.lk_share > 0 and self.lk_kicks > 0
+        lk = self.lk_share > 0 and self.lk_kicks > 0 and worth_polishing(instance)
         # ruin-and-recreate ends where chained LK's share of the time limit begins
         rr_limit = ctx.time_limit * (1 - self.lk_share if lk else 1) if timed else None
 

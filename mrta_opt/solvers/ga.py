@@ -95,7 +95,7 @@ from ..search.local_search import LocalSearch, load_kernels, tiny_instance
 from ..search.split import giant_tour, split
 from ..search.split import load_kernel as load_split_kernel
 from ..search.tsp import load_kernel as load_lk
-from ..search.tsp import polish
+from ..search.tsp import polish, worth_polishing
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .common import check_bool, check_int, check_number, check_probability
@@ -203,7 +203,7 @@ class GeneticAlgorithm(BaseSolver):
             plain=not self.local_search,
             smoothness_weight=w,
         )
-        lk = memetic and self.lk_share > 0 and self.lk_kicks > 0
+        lk = memetic and self.lk_share > 0 and self.lk_kicks > 0 and worth_polishing(instance)
         if lk and ctx.time_limit is not None:  # the generations end where chained LK begins
             search.phase_end = ctx.time_limit * (1 - self.lk_share)
         pop = search.initial_population(self.population_size)

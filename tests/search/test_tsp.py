@@ -11,7 +11,14 @@ import pytest
 
 import mrta_opt
 from mrta_opt.generate import paper_instance
-from mrta_opt.search.tsp import TourImprover, improve_route, improve_routes, load_kernel
+from mrta_opt.instance import Instance
+from mrta_opt.search.tsp import (
+    TourImprover,
+    improve_route,
+    improve_routes,
+    load_kernel,
+    worth_polishing,
+)
 
 TSPLIB = Path(__file__).resolve().parents[1] / "data" / "tsplib"
 
@@ -102,3 +109,13 @@ def test_cluster_ls_polish_only_improves_an_untimed_search():
     off = mrta_opt.solve(inst, solver="cluster-ls", seed=0, bound=None, lk_kicks=0)
     on = mrta_opt.solve(inst, solver="cluster-ls", seed=0, bound=None)
     assert on.total_cost <= off.total_cost + 1e-9
+
+
+def test_worth_polishing_screens_out_asymmetric_costs():
+    cost = euclidean(30, 5)
+    assert worth_polishing(Instance(cost=cost, n_robots=2))
+    # a robot that starts away from the depot: its depot row is its start's, not symmetric
+    assert not worth_polishing(Instance(cost=cost, n_robots=2, robot_starts=[0, 7]))
+    skew = cost + np.triu(np.ones_like(cost))  # asymmetric everywhere
+    np.fill_diagonal(skew, 0.0)
+    assert not worth_polishing(Instance(cost=skew, n_robots=2))
