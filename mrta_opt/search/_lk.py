@@ -160,11 +160,11 @@ def _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf):
 @njit(cache=True)
 def _scratch(levels, k):
     """Scratch of :func:`_lk_move`: each backtracking step's choices (the last row: the deeper
-    steps'), how many and which is next, its ``t2``, direction, gain and best closing."""
+    steps'), how many and which is next, its ``t2``, direction and best closing."""
     return (
         np.empty((levels + 1, k), dtype=np.int64), np.empty((levels + 1, k)),
         np.zeros(levels, dtype=np.int64), np.zeros(levels, dtype=np.int64),
-        np.empty(levels, dtype=np.int64), np.empty(levels, dtype=np.int64), np.empty(levels),
+        np.empty(levels, dtype=np.int64), np.empty(levels, dtype=np.int64),
         np.empty(levels), np.zeros(levels, dtype=np.int64),
     )  # fmt: skip
 
@@ -178,7 +178,7 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
     ``breadth[l]`` alternatives are tried at step ``l`` for the first ``len(breadth)`` steps
     (backtracking), one (the best) at the deeper ones. ``ws``: scratch (:func:`_scratch`)."""
     levels = breadth.shape[0]
-    a3, av, na, ai, t2s, ds, Gs, bs, bf = ws
+    a3, av, na, ai, t2s, ds, bs, bf = ws
     bs[0] = eps  # bs[l], bf[l]: the best closing gain before step l, and after how many flips
     bf[0] = 0
     ai[0] = 0
@@ -187,8 +187,10 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
     ed[0, 1] = t2
     touched[0] = t1
     touched[1] = t2
-    t2s[0], ds[0], Gs[0] = t2, d0, _c(C, nodes, t1, t2)
-    na[0] = _choices(t1, t2, d0, Gs[0], t, pos, n, C, nodes, cand, ed, 0, eps, a3, av, 0)
+    t2s[0], ds[0] = t2, d0
+    na[0] = _choices(
+        t1, t2, d0, _c(C, nodes, t1, t2), t, pos, n, C, nodes, cand, ed, 0, eps, a3, av, 0
+    )
     lv = 0  # flips applied = the step being chosen
     while True:
         if ai[lv] >= min(na[lv], breadth[lv]):  # this step's alternatives are exhausted
@@ -211,7 +213,7 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
         if gain > best:
             best, best_f = gain, nf
         if nf < levels and nf < max_depth:  # a backtracking step: list its alternatives
-            t2s[nf], ds[nf], Gs[nf], bs[nf], bf[nf] = t4, d, G, best, best_f
+            t2s[nf], ds[nf], bs[nf], bf[nf] = t4, d, best, best_f
             na[nf] = _choices(t1, t4, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, nf)
             ai[nf] = 0
             if na[nf] > 0:

@@ -76,22 +76,11 @@ class TourImprover:
             return _cost(self.cost, self.depot, self.route)
         seed = (self.seed * 1_000_003 + self.kicks * 7919 + 17) % (2**31 - 1)
         self.kicks += int(kicks)
-        return float(
-            K.chained_lk(
-                self.t,
-                self.pos,
-                self.cost,
-                self.nodes,
-                self.cand,
-                int(kicks),
-                int(seed),
-                SEGMENT,
-                np.array(BREADTH, dtype=np.int64),
-                MAX_DEPTH,
-                self.eps,
-                self.work,
-            )  # fmt: skip
-        )
+        cost = K.chained_lk(
+            self.t, self.pos, self.cost, self.nodes, self.cand, int(kicks), int(seed), SEGMENT,
+            np.array(BREADTH, dtype=np.int64), MAX_DEPTH, self.eps, self.work,
+        )  # fmt: skip
+        return float(cost)
 
     @property
     def route(self) -> list[int]:
@@ -141,12 +130,14 @@ def improve_routes(
     for k in todo:
         if stop is not None and stop():
             break
+        size = len(routes[k])
+        if end is not None:  # this route's share of the time left
+            until = time.perf_counter() + (end - time.perf_counter()) * size / left
+        left -= size
         imp = TourImprover(costs[k], routes[k], depot, seed=seed + k)
         if not imp.symmetric:
             continue
         imp.run(0)
-        if end is not None:
-            until = time.perf_counter() + (end - time.perf_counter()) * len(routes[k]) / left
         cap = None if kicks is None else int(kicks[k])
         done = 0
         while cap is None or done < cap:
@@ -157,7 +148,6 @@ def improve_routes(
             n = _CHUNK if cap is None else min(_CHUNK, cap - done)
             imp.run(n)
             done += n
-        left -= len(routes[k])
         new = imp.route
         if _cost(costs[k], depot, new) <= _cost(costs[k], depot, routes[k]):
             out[k] = new
