@@ -16,9 +16,12 @@ prefix with the best closing gain (if positive) and undoes the rest.
 Reversals take the shorter side of the cycle, so a flip costs at most ``n / 2`` swaps.
 
 Chained LK: from a local optimum (don't-look bits: a node is examined again only when an
-edge at it changed), a kick exchanges two adjacent random segments of at most ``seg`` nodes
-each (a double bridge), LK repairs the tour from the kick's endpoints, and the result is kept if
-it is no costlier than before the kick, else the tour before the kick is restored.
+edge at it changed), a kick is a double bridge (``x A B y -> x B A y``) whose three removed
+edges start at nodes near one another in space, each reached from the first by a random walk
+on the candidate graph, wherever they lie along the tour (the *random-walk kick* of Applegate
+et al., the default of Concorde's ``linkern``); LK repairs the tour from the kick's
+endpoints, and the result is kept if it is no costlier than before the kick, else the tour
+before the kick is restored.
 ``np.random`` is numba's own generator, seeded by the caller.
 """
 
@@ -286,7 +289,35 @@ def _push(v, active, queue, qs, n):
 
 
 @njit(cache=True)
-def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, seg, breadth, max_depth, eps, work):
+def _walk_kick(t, pos, n, cand, walk):
+    """A double bridge at three nodes near one another in space (each ``walk`` random steps
+    on the candidate graph from a random node), whatever their distance along the tour:
+    ``(p0, l1, l2)`` as in :func:`chained_lk` (of the three equivalent ways to write it, the one
+    that moves the fewest nodes), or ``p0 = -1`` when two of the nodes coincide."""
+    v = np.random.randint(n)  # noqa: NPY002
+    ps = np.empty(3, dtype=np.int64)
+    ps[0] = pos[v]
+    for k in range(1, 3):
+        u = v
+        for _ in range(walk):
+            c = cand[u, np.random.randint(cand.shape[1])]  # noqa: NPY002
+            if c >= 0:
+                u = c
+        ps[k] = pos[u]
+    ps.sort()
+    if ps[0] == ps[1] or ps[1] == ps[2]:
+        return -1, 0, 0
+    a, b = ps[1] - ps[0], ps[2] - ps[1]
+    r = n - a - b  # the three blocks A, B and the rest R (ending at x): B A R = A R B = R B A
+    if r >= a and r >= b:
+        return ps[0], a, b
+    if a >= b:  # move the two shorter blocks: B and R
+        return ps[1], b, r
+    return ps[2], r, a
+
+
+@njit(cache=True)
+def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work):
     """``n_kicks`` kicks of chained LK on the tour ``t`` (a local optimum or not: a first LK
     descent from every node runs when ``work[0]`` holds no cost yet, ``NaN``); ``work`` keeps the
     current cost between calls. Returns the tour's cost; the tour never gets costlier."""
@@ -310,15 +341,14 @@ def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, seg, breadth, max_depth, e
     cur = work[0]
     if n < 8:
         return cur
-    seg = max(1, min(seg, (n - 2) // 2))
     bt = t.copy()
     bp = pos.copy()
-    tmp = np.empty(2 * seg, dtype=np.int64)
+    tmp = np.empty(n, dtype=np.int64)
     for _ in range(n_kicks):
-        # double bridge: x A B y -> x B A y, A and B of 1..seg nodes each
-        p0 = np.random.randint(n)  # noqa: NPY002
-        l1 = 1 + np.random.randint(seg)  # noqa: NPY002
-        l2 = 1 + np.random.randint(seg)  # noqa: NPY002
+        # double bridge x A B y -> x B A y, at three nodes near one another (x, a1, b1)
+        p0, l1, l2 = _walk_kick(t, pos, n, cand, walk)
+        if p0 < 0:
+            continue
         x = t[p0]
         a0 = t[(p0 + 1) % n]
         a1 = t[(p0 + l1) % n]

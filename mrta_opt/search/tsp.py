@@ -29,8 +29,8 @@ CANDIDATES = 8
 BREADTH = (5,)
 #: flips at most in one LK move
 MAX_DEPTH = 50
-#: longest segment a kick moves
-SEGMENT = 30
+#: random steps on the candidate graph from a kick's first node to each of its other two
+WALK = 50
 #: kicks per call into the kernel (the clock is read between)
 _CHUNK = 200
 
@@ -77,7 +77,7 @@ class TourImprover:
         seed = (self.seed * 1_000_003 + self.kicks * 7919 + 17) % (2**31 - 1)
         self.kicks += int(kicks)
         cost = K.chained_lk(
-            self.t, self.pos, self.cost, self.nodes, self.cand, int(kicks), int(seed), SEGMENT,
+            self.t, self.pos, self.cost, self.nodes, self.cand, int(kicks), int(seed), WALK,
             np.array(BREADTH, dtype=np.int64), MAX_DEPTH, self.eps, self.work,
         )  # fmt: skip
         return float(cost)
