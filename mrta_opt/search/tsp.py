@@ -26,7 +26,7 @@ KS = lazy_module("mrta_opt.search._kernels")  # the local search's: its neighbou
 #: candidates per node (its nearest nodes on the route)
 CANDIDATES = 8
 #: alternatives tried for an LK move's first steps (backtracking), one at the deeper ones
-BREADTH = (5,)
+BREADTH = (5, 3)
 #: flips at most in one LK move
 MAX_DEPTH = 50
 #: random steps on the candidate graph from a kick's first node to each of its other two

@@ -32,7 +32,7 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    objective. Skipped where the costs are not symmetric (robots that start away from the
    depot, asymmetric matrices): ruin-and-recreate then has the whole time limit. At 1,000
    sites x 8 robots, where the optimum puts 993 sites on one robot, this step took
-   ``cluster-ls`` at 5 s from +1.49% to +0.24% over LKH-3 (``benchmarks/bench_lkh3.py``).
+   ``cluster-ls`` at 5 s from +1.49% to +0.11% over LKH-3 (``benchmarks/bench_lkh3.py``).
 5. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
    robots by tail exchanges that keep the budgets and sensors and do not worsen the objective;
    where it changed something, a descent and another uncross follow. If an exchange is blocked,
