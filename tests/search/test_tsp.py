@@ -70,6 +70,19 @@ def test_a_permutation_never_costlier_and_seeded(seed):
     assert costs[-1] == pytest.approx(tour_cost(cost, 0, imp.route))
 
 
+@pytest.mark.parametrize("n", [8, 9, 13, 400])
+def test_the_kicks_keep_the_cost_exact_at_every_size(n):
+    # a kick is written whichever of its three forms moves the fewest nodes, and tiny tours
+    # make its walks meet: the cost carried from kick to kick must still be the tour's own
+    cost = euclidean(n, n)
+    start = list(range(1, n))
+    imp = TourImprover(cost, start, 0, seed=3)
+    for _ in range(5):
+        c = imp.run(200)
+        assert sorted(imp.route) == start
+        assert c == pytest.approx(tour_cost(cost, 0, imp.route), abs=1e-9)
+
+
 def test_the_depot_anywhere_and_the_route_returned_from_it():
     cost = euclidean(40, 3)
     depot = 17
