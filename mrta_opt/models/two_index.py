@@ -118,6 +118,19 @@ class TwoIndex:
         #: may stop early once the bound exceeds ``budget``; models never solve anything.
         self.tsp_bound = None
 
+    def core(self, k: int = 10) -> np.ndarray:
+        """Variables for an LP to start from (:class:`~mrta_opt.solvers.milp` prices in the
+        rest): the edges from each site to its ``k`` cheapest neighbours, and every depot
+        variable."""
+        s, c = self.sites, self.instance.cost
+        k = min(k, len(s) - 1)
+        if k < 1:
+            return np.concatenate([self.xd, self.y])
+        sub = c[np.ix_(s, s)] + np.diag(np.full(len(s), np.inf))
+        near = np.argpartition(sub, k - 1, axis=1)[:, :k]
+        edges = self.eidx[np.repeat(s, k), s[near.ravel()]]
+        return np.unique(np.concatenate([edges, self.xd, self.y]))
+
     # -- helpers --------------------------------------------------------------------------------
     def _incident(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         others = self.sites[self.sites != j]
@@ -270,7 +283,69 @@ class TwoIndex:
                 out.append(row)
         if self.bounded:
             out += self._fractional_budget_cuts(x, i, j, w, limit)
+        out += self.blossom_cuts(x, limit)
         return out[:limit]
+
+    def blossom_cuts(self, x: np.ndarray, limit: int = 50) -> list[Row]:
+        """Blossom (2-matching) inequalities violated by a fractional ``x``.
+
+        A handle ``H`` (sites, perhaps with the depot) and an odd set ``T`` of teeth, edges
+        leaving ``H``: half the sum of the degree rows of ``H`` (site ``= 2``, depot
+        ``<= 2m``) and half the bounds ``x[e] <= 1`` of the teeth (``xd[j] + y[j] <= 1`` for an
+        edge to the depot), every coefficient rounded down. Without the depot in ``H`` this is
+        ``x(E(H)) + y(H) + x(T) <= |H| + (|T| - 1) / 2``. A Chvátal-Gomory cut of the degree
+        rows, so it holds with and without budgets. Handles are the components of the
+        fractional edges (the odd-component heuristic of Padberg and Hong, 1980); the teeth of
+        a handle are its heaviest leaving edges, as many (odd) as make the cut most violated.
+        """
+        n, d = self.instance.n_nodes, self.depot
+        xe, xd, y = x[self.x], x[self.xd], x[self.y]
+        frac_e = (xe > 1e-6) & (xe < 1 - 1e-6)
+        frac_d = ((xd > 1e-6) & (xd < 1 - 1e-6)) | ((y > 1e-6) & (y < 1 - 1e-6))
+        i = np.concatenate([self.ea[frac_e], np.full(int(frac_d.sum()), d)])
+        j = np.concatenate([self.eb[frac_e], self.sites[frac_d]])
+        label = cuts.components(n, i, j)
+        labels, size = np.unique(label, return_counts=True)
+        found = []
+        for lab in labels[size >= 2]:
+            row = self._blossom_row(label == lab, x)
+            if row is not None:
+                found.append((row.violation(x), row))
+        found.sort(key=lambda vr: -vr[0])
+        return [r for _, r in found[:limit]]
+
+    def _blossom_row(self, inside: np.ndarray, x: np.ndarray) -> Row | None:
+        """The most violated blossom of handle ``inside`` (a node mask), or ``None``."""
+        d = self.depot
+        xe, xd = x[self.x], x[self.xd]
+        acc = np.zeros(self.model.n_vars)
+        ins = inside[self.sites].astype(float)
+        # the sum of the degree rows of H
+        acc[self.x] = inside[self.ea].astype(float) + inside[self.eb]
+        acc[self.xd] = ins + inside[d]
+        acc[self.y] = 2 * (ins + inside[d])
+        rhs = 2.0 * ins.sum() + (2.0 * self.m if inside[d] else 0.0)
+        # the edges leaving H, to other sites and to the depot
+        cross = np.flatnonzero(inside[self.ea] ^ inside[self.eb])
+        leave_d = np.flatnonzero(inside[self.sites] != inside[d])
+        val = np.concatenate([xe[cross], xd[leave_d]])
+        if not len(val):
+            return None
+        order = np.argsort(-val, kind="stable")
+        k = np.arange(1, len(val) + 1)
+        # each tooth adds its value and costs half a unit of the right-hand side
+        score = np.where(k % 2 == 1, np.cumsum(val[order]) - (k - 1) / 2, -np.inf)
+        teeth = order[: int(np.argmax(score)) + 1]
+        site_teeth = cross[teeth[teeth < len(cross)]]
+        depot_teeth = leave_d[teeth[teeth >= len(cross)] - len(cross)]
+        acc[self.x[site_teeth]] += 1.0
+        acc[self.xd[depot_teeth]] += 1.0
+        acc[self.y[depot_teeth]] += 1.0
+        rhs += len(teeth)
+        coef = np.floor(acc / 2 + 1e-9)
+        index = np.flatnonzero(coef)
+        row = Row(index, coef[index], -np.inf, float(np.floor(rhs / 2 + 1e-9)), "blossom")
+        return row if row.violation(x) > 1e-4 else None
 
     def _fractional_budget_cuts(self, x, i, j, w, limit) -> list[Row]:
         """``x(δ(S)) >= 4`` for components of the strong edges (weight > 0.5) among sites."""

@@ -27,11 +27,21 @@ The steps of a solve, each within the time limit:
    MIP finds better. Up to 100 sites it stops by its own stall rule; above, under a time limit,
    it gets half of the limit (nine tenths when the MIP cannot be built in time), so the answer
    is never far behind the heuristic's alone under the same limit.
-4. A root loop solves the LP relaxation with GLOP and adds subtour and budget cuts violated by
-   its fractional optimum (all backends), until three quarters of the limit. Only an LP solved
-   to optimality is a bound: a simplex stopped by the clock bounds nothing.
-5. The MIP, if building it fits the time left (the backends' model building is not
-   interruptible; its time is estimated from GLOP's).
+4. A root loop solves the LP relaxation with GLOP and adds the cuts violated by its fractional
+   optimum (subtour, budget and, in the two-index model, blossom cuts; all backends), until
+   three rounds close less than 2% of the gap to the incumbent or three quarters of the limit
+   have passed. The LP runs over a core of the columns that the formulation names (the
+   two-index model: each site's ten nearest edges and the depot's) and prices in the others
+   (:class:`_CoreLP`). Only an LP solved to optimality over every column is a bound: a
+   simplex stopped by the clock bounds nothing.
+5. Reduced-cost fixing: the last root LP's duals, with the bound they prove recomputed from the
+   rows (:func:`lagrangian`), fix at zero every variable that no solution better than the
+   incumbent can use (:func:`dual_fixing`); the incumbent's own variables stay free. At 200
+   sites this leaves about a tenth of the 20,300 edges.
+6. The MIP, if building it fits the time left (the backends' model building is not
+   interruptible; its time is estimated from GLOP's). Its bound holds for the solutions that
+   the fixing left; the others cost at least the fixing's floor, and the smaller of the two is
+   the bound reported.
 
 **Proofs are checked against what is in hand.** Every cut is checked against the best
 validated solution so far, and every bound against its cost: a cut that excludes a validated
@@ -134,8 +144,11 @@ FORMULATIONS = ("auto", "two_index", "three_index")
 #: proves such instances); above, under a time limit, it gets :data:`_WARM_SHARE` of the limit.
 _SMALL_SITES = 300
 _WARM_SHARE = 0.5
-#: Root cut rounds stop once this share of the time limit has passed.
+#: Root cut rounds stop once this share of the time limit has passed, or when the last
+#: ``_TAIL_ROUNDS`` rounds raised the bound by less than ``_TAIL_SHARE`` of the gap left.
 _ROOT_SHARE = 0.75
+_TAIL_ROUNDS = 3
+_TAIL_SHARE = 0.02
 #: ``"auto"``: the strongest heuristic registered that declares what the instance requires
 #: (for min-sum on identical robots ``cluster-ls`` if present, else ``cluster-2opt``; for the
 #: other objectives and fleets the first of these that supports them); any other registered
@@ -264,6 +277,31 @@ class _Outcome:
 CBC_TRUSTED_SHARE = 0.9
 
 
+def _live(model: LinearModel) -> np.ndarray:
+    """Which variables rows must mention: all but those fixed at zero (reduced-cost fixing
+    fixes most edges of a large model, and rows over them cost time to build)."""
+    lb, ub = np.asarray(model.lb, dtype=float), np.asarray(model.ub, dtype=float)
+    return (lb != 0) | (ub != 0)
+
+
+def _add_terms(ct, r: Row, mask: np.ndarray, var) -> None:
+    """Add the terms of ``r`` where ``mask`` holds to the pywraplp row ``ct`` (``var[i]`` is the
+    solver's variable ``i``)."""
+    for i, c in zip(r.index[mask].tolist(), r.coef[mask].tolist(), strict=True):
+        v = var[i]
+        ct.SetCoefficient(v, ct.GetCoefficient(v) + c)
+
+
+def _pywraplp_row(solver, r: Row, mask: np.ndarray, var):
+    """The pywraplp row of ``r`` over its terms where ``mask`` holds."""
+    inf = solver.infinity()
+    ct = solver.RowConstraint(
+        -inf if r.lo == -np.inf else r.lo, inf if r.hi == np.inf else r.hi, ""
+    )
+    _add_terms(ct, r, mask, var)
+    return ct
+
+
 class _Cbc:
     """CBC (or GLOP for LPs) through pywraplp; rows can be added between solves."""
 
@@ -303,6 +341,8 @@ class _Cbc:
         obj.SetMinimization()
         self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
         self._cutoff = None
+        self._rows: list = []
+        self._live = _live(model)
         self.add_rows(model.rows)
 
     @property
@@ -320,13 +360,12 @@ class _Cbc:
             self._cutoff.SetUb(value)
 
     def add_rows(self, rows: list[Row]) -> None:
-        inf = self._inf
         for r in rows:
-            ct = self.solver.RowConstraint(
-                -inf if r.lo == -np.inf else r.lo, inf if r.hi == np.inf else r.hi, ""
-            )
-            for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
-                ct.SetCoefficient(self.vars[i], ct.GetCoefficient(self.vars[i]) + c)
+            self._rows.append(_pywraplp_row(self.solver, r, self._live[r.index], self.vars))
+
+    def duals(self) -> np.ndarray:
+        """The last LP solve's dual value of each row, in the order the rows were added."""
+        return np.array([ct.dual_value() for ct in self._rows])
 
     def solve(self, time_limit: float, hint: np.ndarray | None = None) -> _Outcome:
         """One solve. For an LP, only a solve proved optimal carries a bound (its value): the
@@ -393,6 +432,7 @@ class _MathOpt:
                 mo.objective.set_linear_coefficient(v, float(c))
         mo.objective.is_maximize = False
         self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
+        self._live = _live(model)
         self._cutoff = None
         self.add_rows(model.rows)
 
@@ -411,7 +451,8 @@ class _MathOpt:
 
     def _terms(self, r: Row) -> dict:
         terms: dict = {}
-        for i, c in zip(r.index.tolist(), r.coef.tolist(), strict=True):
+        live = self._live[r.index]
+        for i, c in zip(r.index[live].tolist(), r.coef[live].tolist(), strict=True):
             v = self.vars[i]
             terms[v] = terms.get(v, 0.0) + c
         return terms
@@ -512,6 +553,138 @@ class _MathOpt:
         return _Outcome(kind, x, result.objective_value(), bound)
 
 
+def lagrangian(model: LinearModel, rows: list[Row], duals: np.ndarray) -> tuple[float, np.ndarray]:
+    """The bound that row multipliers ``duals`` prove, and the reduced costs they leave.
+
+    For ``rows`` (``lo <= A x <= hi``) and the bounds ``lb <= x <= ub`` of ``model``, any
+    multipliers ``y`` that take a row's lower side only where it is finite (``y > 0``) and its
+    upper side only where that is (``y < 0``) give, with the reduced costs ``d = c - A'y``,
+    ``c x >= L = sum(y lo or y hi) + sum(d lb or d ub)`` for every ``x`` in the model,
+    integral or not. ``y`` is clipped to those signs and everything is recomputed here, so
+    the bound does not rest on the LP solver's tolerances: ``y`` may come from any LP, even
+    one over some of the columns only.
+    """
+    y = np.asarray(duals, dtype=float)
+    lo = np.array([r.lo for r in rows], dtype=float)
+    hi = np.array([r.hi for r in rows], dtype=float)
+    y = np.where(((y > 0) & ~np.isfinite(lo)) | ((y < 0) & ~np.isfinite(hi)), 0.0, y)
+    term = np.where(y > 0, y * np.where(np.isfinite(lo), lo, 0.0), 0.0) + np.where(
+        y < 0, y * np.where(np.isfinite(hi), hi, 0.0), 0.0
+    )
+    c = np.asarray(model.obj, dtype=float)
+    lb, ub = np.asarray(model.lb, dtype=float), np.asarray(model.ub, dtype=float)
+    d = c.copy()
+    if rows:
+        index = np.concatenate([r.index for r in rows])
+        weight = np.concatenate([r.coef * y[k] for k, r in enumerate(rows)])
+        d -= np.bincount(index, weights=weight, minlength=len(c))
+    with np.errstate(invalid="ignore"):  # 0 * inf where a reduced cost is zero
+        at = np.where(d > 0, d * lb, np.where(d < 0, d * ub, 0.0))
+    return float(term.sum() + at.sum()), d
+
+
+def dual_fixing(
+    model: LinearModel,
+    rows: list[Row],
+    duals: np.ndarray,
+    cutoff: float,
+    keep: np.ndarray | None = None,
+) -> tuple[float, np.ndarray, float]:
+    """Reduced-cost fixing with the bound of :func:`lagrangian`.
+
+    An integer variable with ``lb = 0`` and reduced cost ``d_j > 0`` adds at least ``d_j`` to
+    the bound ``L`` once it is 1, so every solution using it costs ``L + d_j`` or more: where
+    that exceeds ``cutoff`` it can be fixed at zero, unless ``keep`` (a mask) says otherwise
+    (the incumbent's variables, which must stay in the model it is a solution of). Returns
+    ``(L, fixed, floor)``, ``floor`` the least cost of a solution using a fixed variable
+    (``inf`` when none is).
+    """
+    bound, d = lagrangian(model, rows, duals)
+    if not math.isfinite(bound) or not math.isfinite(cutoff):
+        return bound, np.zeros(0, dtype=int), math.inf
+    lb, ub = np.asarray(model.lb, dtype=float), np.asarray(model.ub, dtype=float)
+    free = np.asarray(model.integer, dtype=bool) & (lb == 0) & (ub > 0)
+    if keep is not None:
+        free &= ~keep
+    margin = 1e-7 * (1.0 + abs(cutoff))
+    fixed = np.flatnonzero(free & (bound + d > cutoff + margin))
+    floor = float((bound + d[fixed]).min()) if fixed.size else math.inf
+    return bound, fixed, floor
+
+
+class _CoreLP:
+    """GLOP on a core of the columns, priced against all of them (column generation).
+
+    :meth:`solve` solves the LP over the core, prices every other column with the duals
+    (:func:`lagrangian`), adds those of negative reduced cost and solves again, until none is
+    left: the point is then optimal for the whole LP, and its bound is the duals' own bound
+    over all columns. A large edge model (20,000 columns at 200 sites) solves on a tenth of
+    them in a fraction of the time.
+    """
+
+    def __init__(self, model: LinearModel, core: np.ndarray) -> None:
+        from ortools.linear_solver import pywraplp
+
+        self.pywraplp = pywraplp
+        self.model = model
+        self.solver = pywraplp.Solver.CreateSolver("GLOP")
+        self.rows: list[Row] = []
+        self._cts: list = []
+        self.cols: dict[int, object] = {}
+        self._lb = np.asarray(model.lb, dtype=float)
+        self._ub = np.asarray(model.ub, dtype=float)
+        self._obj = self.solver.Objective()
+        self._obj.SetMinimization()
+        self.active = np.zeros(model.n_vars, dtype=bool)
+        self._add_columns(np.asarray(core, dtype=int))
+        self.add_rows(model.rows)
+
+    def _add_columns(self, cols: np.ndarray) -> None:
+        cols = cols[~self.active[cols] & (self._ub[cols] > self._lb[cols])]
+        if not cols.size:
+            return
+        new = {}
+        for j in cols.tolist():
+            v = self.solver.NumVar(float(self._lb[j]), float(self._ub[j]), "")
+            self._obj.SetCoefficient(v, float(self.model.obj[j]))
+            new[j] = v
+        self.cols.update(new)
+        fresh = np.zeros(len(self.active), dtype=bool)
+        fresh[cols] = True
+        self.active |= fresh
+        for r, ct in zip(self.rows, self._cts, strict=True):
+            _add_terms(ct, r, fresh[r.index], new)
+
+    def add_rows(self, rows: list[Row]) -> None:
+        for r in rows:
+            self._cts.append(_pywraplp_row(self.solver, r, self.active[r.index], self.cols))
+            self.rows.append(r)
+
+    def duals(self) -> np.ndarray:
+        return np.array([ct.dual_value() for ct in self._cts])
+
+    def solve(self, time_limit: float) -> _Outcome:
+        """The LP over all columns: optimal (with the duals' bound) or ``limit``."""
+        pl, s = self.pywraplp, self.solver
+        deadline = time.perf_counter() + time_limit
+        while True:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return _Outcome("limit")
+            s.SetTimeLimit(max(1, int(min(left, 1e6) * 1000)))
+            if s.Solve() != pl.Solver.OPTIMAL:
+                return _Outcome("limit")
+            bound, d = lagrangian(self.model, self.rows, self.duals())
+            enter = np.flatnonzero(~self.active & (d < -1e-9) & (self._ub > self._lb))
+            if not enter.size:
+                break
+            self._add_columns(enter[np.argsort(d[enter])][:500])
+        x = np.zeros(len(self.active))
+        for j, v in self.cols.items():
+            x[j] = v.solution_value()
+        return _Outcome("optimal", x, float(np.dot(self.model.obj, x)), bound)
+
+
 def _backend(
     model: LinearModel,
     backend: str,
@@ -574,7 +747,8 @@ class MilpSolver(BaseSolver):
         ``cluster-2opt``), any registered heuristic by name (``"cluster-2opt"``,
         ``"greedy"``, ...), or ``None``.
     root_cuts
-        Cut rounds on the LP relaxation before branching (0 disables).
+        Cut rounds on the LP relaxation before branching, and then reduced-cost fixing
+        (0 disables both).
     node_cuts
         With SCIP, also separate subtour and budget cuts at fractional branch-and-bound nodes.
     max_vars
@@ -717,6 +891,7 @@ class MilpSolver(BaseSolver):
             form, too_large = None, str(exc)
         # per-solve state (the solver object may be reused)
         self._instance, self._lp_build_s, self._margin = instance, None, 0.05
+        self._root_duals, self._floor = None, math.inf
         self._x_best, self._best_value = None, math.inf
         costs = instance.cost_classes if instance.robot_specific else instance.cost
         self._integral = bool(np.all(costs == np.round(costs)))
@@ -762,13 +937,15 @@ class MilpSolver(BaseSolver):
             form.tsp_bound = self._tsp_bound(instance, ctx)
         model = form.model
         if form.has_lazy and self.root_cuts and self._root_fits(form, ctx):
-            root = self._root_cuts(form, ctx)
+            root = self._root_cuts(form, hint, ctx)
             self._check_bound(root, best, "root LP")
             bound = max(bound, root)
             proof = fleet_budget_proof(instance, bound)
             if proof:
                 return Result(None, Status.INFEASIBLE, message=proof)
             ctx.report(bound=bound, stage="root cuts")
+            if not makespan and math.isfinite(best) and self._root_duals is not None:
+                bound = max(bound, self._fix_by_duals(form, hint, best, ctx))
 
         state = {"best": best, "total": total, "routes": incumbent, "bound": bound}
         # building the backend's model is not interruptible: start only if it fits the time
@@ -1024,13 +1201,19 @@ class MilpSolver(BaseSolver):
         """Routes in robot order; with equal budgets any order fits."""
         return [list(r) for r in routes]
 
-    def _root_cuts(self, form, ctx: Context) -> float:
+    def _root_cuts(self, form, hint, ctx: Context) -> float:
         """Cut rounds on the LP relaxation; adds the cuts to ``form.model``; returns its bound."""
         t0 = ctx.elapsed()
-        lp = _Cbc(form.model, 1, 0.0, lp=True)
-        self._lp_build_s = ctx.elapsed() - t0
+        core = getattr(form, "core", None)
+        live = np.flatnonzero(_live(form.model))
+        cols = live
+        if core is not None:  # the formulation's core and the warm start's variables
+            cols = np.union1d(core(), [] if hint is None else np.flatnonzero(hint > 0.5))
+        lp = _CoreLP(form.model, cols.astype(int))
+        self._lp_build_s = (ctx.elapsed() - t0) * len(live) / max(len(cols), 1)
         bound = -math.inf
         stop = math.inf if ctx.time_limit is None else _ROOT_SHARE * ctx.time_limit
+        history: list[float] = []
         for _ in range(self.root_cuts):
             left = stop - ctx.elapsed()
             if left < 0.05:
@@ -1039,11 +1222,33 @@ class MilpSolver(BaseSolver):
             if out.kind != "optimal":  # stopped by the clock: neither a bound nor a point to cut
                 break
             bound = max(bound, out.bound)
+            history.append(bound)
+            self._root_duals = (lp.duals(), list(lp.rows))  # for reduced-cost fixing
+            if len(history) > _TAIL_ROUNDS:
+                # tailing off: the last rounds closed too little of the gap left to branch on
+                gap = self._best_value - bound
+                if not math.isfinite(gap):
+                    gap = 1e-3 * abs(bound)
+                if history[-1] - history[-1 - _TAIL_ROUNDS] < _TAIL_SHARE * gap:
+                    break
             found = self._valid(form.fractional_cuts(out.x))
             if not found:
                 break
             form.model.rows.extend(found)
             lp.add_rows(found)
+        return bound
+
+    def _fix_by_duals(self, form, hint, best: float, ctx: Context) -> float:
+        """Fix at zero the variables that the root LP's duals price out of every solution
+        better than ``best`` (:func:`dual_fixing`); returns the duals' own bound."""
+        duals, rows = self._root_duals
+        keep = None if hint is None else hint > 0.5
+        bound, fixed, floor = dual_fixing(form.model, rows, duals, self._cutoff(best), keep)
+        self._check_bound(bound, best, "root duals")
+        for v in fixed.tolist():
+            form.model.ub[v] = 0.0
+        self._floor = floor
+        ctx.report(bound=bound, fixed=int(fixed.size), stage="reduced-cost fixing")
         return bound
 
     def _branch_and_cut(self, form, backend, hint, state, ctx: Context) -> bool:
@@ -1070,7 +1275,9 @@ class MilpSolver(BaseSolver):
             if not form.lazy_cuts(x):
                 self._take(state, form, x)
         self._check_bound(out.bound, state["best"], f"{self.backend} dual")
-        state["bound"] = max(state["bound"], out.bound)
+        # the backend bounds the solutions left by reduced-cost fixing; the others cost at
+        # least the floor
+        state["bound"] = max(state["bound"], min(out.bound, self._floor))
         if out.kind == "error":
             raise SolverError(f"backend: {self.backend} stopped with an error")
         return out.kind == "limit"
@@ -1111,13 +1318,13 @@ class MilpSolver(BaseSolver):
                 if state["routes"] is None:  # no cutoff row yet: the model itself is empty
                     state["infeasible"] = True
                 else:  # nothing better than the incumbent by more than the tolerance
-                    state["bound"] = max(state["bound"], excluded)
+                    state["bound"] = max(state["bound"], min(excluded, self._floor))
                 return False
             if out.kind == "error":
                 raise SolverError(f"backend: {self.backend} stopped with an error")
             # the round's bound holds for the solutions under the cutoff; the others cost at
             # least ``excluded``: the smaller of the two bounds the optimum
-            round_bound = min(out.bound, excluded)
+            round_bound = min(out.bound, excluded, self._floor)
             state["bound"] = max(state["bound"], round_bound)
             if out.x is None:
                 return True

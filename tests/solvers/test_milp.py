@@ -268,7 +268,9 @@ def test_paper_instances_proven_within_60s(backend):
         res = make("milp", dp_sites=0, backend=backend).solve(inst, seed=0, time_limit=60)
         assert res.status is Status.OPTIMAL, (name, res.status, res.gap)
         assert res.total_cost == pytest.approx(optima[name], rel=1e-6), name
-        assert res.lower_bound == pytest.approx(optima[name], rel=1e-6), name
+        # proven within milp's relative tolerance 1e-6: a re-solve loop's bound is the cutoff
+        # row best * (1 - 1e-6) itself, which pytest.approx(rel=1e-6) misses by a rounding
+        assert res.total_cost * (1 - 1e-6) - 1e-9 <= res.lower_bound <= res.total_cost, name
         assert res.runtime_s <= 60 * 1.1 + 2, name
 
 
