@@ -682,7 +682,12 @@ class _CoreLP:
         x = np.zeros(len(self.active))
         for j, v in self.cols.items():
             x[j] = v.solution_value()
-        return _Outcome("optimal", x, float(np.dot(self.model.obj, x)), bound)
+        value = float(np.dot(self.model.obj, x))
+        if not math.isfinite(bound):
+            # a variable without an upper bound whose reduced cost GLOP left a hair below zero
+            # (the makespan z): the duals prove nothing, the LP's optimum over all columns does
+            bound = value
+        return _Outcome("optimal", x, value, bound)
 
 
 def _backend(
