@@ -341,7 +341,6 @@ class _Cbc:
         obj.SetMinimization()
         self._obj = [(v, float(c)) for v, c in zip(self.vars, model.obj, strict=True) if c]
         self._cutoff = None
-        self._rows: list = []
         self._live = _live(model)
         self.add_rows(model.rows)
 
@@ -361,11 +360,7 @@ class _Cbc:
 
     def add_rows(self, rows: list[Row]) -> None:
         for r in rows:
-            self._rows.append(_pywraplp_row(self.solver, r, self._live[r.index], self.vars))
-
-    def duals(self) -> np.ndarray:
-        """The last LP solve's dual value of each row, in the order the rows were added."""
-        return np.array([ct.dual_value() for ct in self._rows])
+            _pywraplp_row(self.solver, r, self._live[r.index], self.vars)
 
     def solve(self, time_limit: float, hint: np.ndarray | None = None) -> _Outcome:
         """One solve. For an LP, only a solve proved optimal carries a bound (its value): the
@@ -661,6 +656,7 @@ class _CoreLP:
             self.rows.append(r)
 
     def duals(self) -> np.ndarray:
+        """The last LP solve's dual value of each row, in the order the rows were added."""
         return np.array([ct.dual_value() for ct in self._cts])
 
     def solve(self, time_limit: float) -> _Outcome:

@@ -106,7 +106,7 @@ def test_the_duals_bound_holds_for_any_multipliers():
     """At GLOP's duals the bound is the LP optimum; at any other multipliers it is lower."""
     form = TwoIndex(uniform(15, seed=1, n_robots=2))
     *_, (out, _) = root_rounds(form)
-    lp = _Cbc(form.model, 1, 0.0, lp=True)
+    lp = _CoreLP(form.model, np.arange(form.model.n_vars))
     best = lp.solve(60)
     bound, d = lagrangian(form.model, form.model.rows, lp.duals())
     assert bound == pytest.approx(best.value, abs=1e-6)
@@ -143,7 +143,7 @@ def test_fixing_never_fixes_what_a_cheaper_plan_uses():
     inst = uniform(6, seed=5, n_robots=2)
     form = TwoIndex(inst)
     *_, (out, _) = root_rounds(form)
-    lp = _Cbc(form.model, 1, 0.0, lp=True)
+    lp = _CoreLP(form.model, np.arange(form.model.n_vars))
     lp.solve(60)
     best, _ = brute_force(inst)
     cutoff = best * (1 + 0.02)  # fix against a poor incumbent: some plans stay cheaper
