@@ -406,11 +406,13 @@ class _MathOpt:
         rel_gap: float,
         verbose: bool = False,
         sparsify: bool = True,
+        restarts: bool = True,
     ) -> None:
         from ortools.math_opt.python import mathopt
 
         self.mathopt = mathopt
         self.sparsify = sparsify
+        self.restarts = restarts
         types = mathopt.SolverType
         self.solver_type = types.GSCIP if backend == "scip" else types.HIGHS
         self.callbacks = backend == "scip"
@@ -458,9 +460,9 @@ class _MathOpt:
             for v, c in self._terms(r).items():
                 ct.set_coefficient(v, c)
 
-    def solve(
-        self, time_limit: float, hint: np.ndarray | None = None, lazy=None, user_cuts=None
-    ) -> _Outcome:
+    def parameters(self, time_limit: float, hint: bool = False):
+        """The backend's ``SolveParameters`` for a solve of ``time_limit`` seconds (``hint``:
+        with a warm start)."""
         mo = self.mathopt
         params = mo.SolveParameters(
             time_limit=datetime.timedelta(seconds=max(time_limit, 0.01)),
@@ -473,10 +475,23 @@ class _MathOpt:
             # SCIP's sparsify presolver cycles without end on some route-cost rows (6 sites,
             # 3 robots, rows cost_k <= 90.5: presolve rounds for ever, no bound)
             params.gscip.int_params["presolving/sparsify/maxrounds"] = 0
-        if self.solver_type == mo.SolverType.GSCIP and hint is not None:
+        if self.solver_type == mo.SolverType.GSCIP and not self.restarts:
+            # after our own root (cut rounds, reduced-cost fixing) SCIP's restarts mostly
+            # repeat its presolve and root cut loop (200 uniform sites x 4, seed 2: four runs
+            # of the root took 12 of 16 s, for 46 nodes; seeds 0-9 without restarts: median
+            # 4.2 s instead of 7.8 s)
+            params.gscip.int_params["presolving/maxrestarts"] = 0
+        if self.solver_type == mo.SolverType.GSCIP and hint:
             # a warm start is near-optimal already; SCIP's primal heuristics then mostly cost
             # time (200 uniform sites, seed 4: 51 s instead of 77 s)
             params.heuristics = mo.Emphasis.OFF
+        return params
+
+    def solve(
+        self, time_limit: float, hint: np.ndarray | None = None, lazy=None, user_cuts=None
+    ) -> _Outcome:
+        mo = self.mathopt
+        params = self.parameters(time_limit, hint is not None)
         model_params = mo.ModelSolveParameters()
         if hint is not None:
             model_params.solution_hints.append(
@@ -693,12 +708,16 @@ def _backend(
     rel_gap: float,
     verbose: bool,
     sparsify: bool = True,
+    restarts: bool = True,
 ):
     """The backend's model; ``sparsify=False`` turns SCIP's sparsify presolver off (the
-    models of robot costs, task types and the makespan, where it was seen to cycle)."""
+    models of robot costs, task types and the makespan, where it was seen to cycle);
+    ``restarts=False`` SCIP's restarts (for a model whose root our cut rounds have done)."""
     if backend == "cbc":
         return _Cbc(model, threads, rel_gap, verbose=verbose)
-    return _MathOpt(model, backend, threads, rel_gap, verbose=verbose, sparsify=sparsify)
+    return _MathOpt(
+        model, backend, threads, rel_gap, verbose=verbose, sparsify=sparsify, restarts=restarts
+    )
 
 
 def _is_makespan(instance: Instance) -> bool:
@@ -937,7 +956,8 @@ class MilpSolver(BaseSolver):
         if isinstance(form, TwoIndex) and form.bounded:
             form.tsp_bound = self._tsp_bound(instance, ctx)
         model = form.model
-        if form.has_lazy and self.root_cuts and self._root_fits(form, ctx):
+        rooted = form.has_lazy and self.root_cuts and self._root_fits(form, ctx)
+        if rooted:
             root = self._root_cuts(form, hint, ctx)
             self._check_bound(root, best, "root LP")
             bound = max(bound, root)
@@ -970,6 +990,7 @@ class MilpSolver(BaseSolver):
                 self.rel_gap,
                 self.verbose,
                 sparsify=not _beyond_two_index(instance),
+                restarts=not rooted,
             )
             # rows added after the build (root cuts) are in model.rows already
             if backend.callbacks and form.has_lazy:

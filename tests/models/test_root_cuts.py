@@ -169,3 +169,26 @@ def test_fixing_and_cuts_keep_the_optimum(seed, n_sites, budget):
     assert a.lower_bound == pytest.approx(b.lower_bound, rel=1e-6)
     fixed = [e["fixed"] for e in events if "fixed" in e]
     assert fixed and fixed[0] > 0
+
+
+def test_scip_restarts_only_where_our_root_did_not_run(monkeypatch):
+    """After our root (cut rounds, reduced-cost fixing) SCIP is told not to restart, which
+    would repeat its presolve and root cut loop; without our root it keeps its default."""
+    import mrta_opt.solvers.milp as milp
+
+    built = []
+    real = milp._backend
+
+    def spy(*args, **kwargs):
+        backend = real(*args, **kwargs)
+        built.append(backend)
+        return backend
+
+    monkeypatch.setattr(milp, "_backend", spy)
+    inst = uniform(22, seed=1, n_robots=3)
+    for root_cuts in (50, 0):
+        res = make("milp", backend="scip", root_cuts=root_cuts).solve(inst, seed=0, time_limit=60)
+        assert res.status is Status.OPTIMAL
+    rooted, plain = (b.parameters(10.0).gscip.int_params for b in built)
+    assert rooted["presolving/maxrestarts"] == 0
+    assert "presolving/maxrestarts" not in plain
