@@ -56,7 +56,6 @@ class KMeans:
         # scikit-learn takes about 1 s to import: only solves that cluster pay for it
         from sklearn.cluster import KMeans
         from sklearn.exceptions import ConvergenceWarning
-        from threadpoolctl import threadpool_limits
 
         k = min(n_clusters, len(points))
         km = KMeans(
@@ -70,7 +69,7 @@ class KMeans:
         )
         # one thread: OpenMP threads on clustering this small only contend (10x slower on a
         # busy 2-core machine, measured)
-        with _captured_stdout() as out, warnings.catch_warnings(), threadpool_limits(1):
+        with _captured_stdout() as out, warnings.catch_warnings(), _one_thread():
             warnings.simplefilter("ignore", ConvergenceWarning)
             labels = km.fit_predict(points)
         inertia = [float(v) for _, v in _ITERATION.findall(out.getvalue())] or [float(km.inertia_)]
@@ -79,6 +78,21 @@ class KMeans:
         relabel = np.empty(int(labels.max()) + 1, dtype=np.int64)
         relabel[ids[np.argsort(first)]] = np.arange(len(ids))
         return _fill_empty_clusters(relabel[labels], k), inertia
+
+
+_pools = None
+
+
+def _one_thread():
+    """A context limiting the thread pools (OpenMP, BLAS) to one thread. threadpoolctl finds
+    the loaded pools once (after scikit-learn has loaded its own); ``threadpool_limits(1)``
+    searched for them at every call, 6 ms of a 60 ms solve of the paper's instances."""
+    global _pools
+    if _pools is None:
+        from threadpoolctl import ThreadpoolController
+
+        _pools = ThreadpoolController()
+    return _pools.limit(limits=1)
 
 
 class _PerThreadStdout(io.TextIOBase):

@@ -68,6 +68,32 @@ def test_kmeans_settings_and_trace_are_the_papers():
     assert finals == pytest.approx(sorted(res.route_costs))
 
 
+def test_kmeans_runs_on_one_thread_and_gives_the_pools_back(monkeypatch):
+    """K-means fits with every thread pool (OpenMP, BLAS) at one thread, the pools found once
+    and not at every call, and the pools' sizes come back after the fit."""
+    import threadpoolctl
+    from sklearn.cluster import KMeans as SkKMeans
+
+    from mrta_opt.search import clustering
+
+    seen, real = [], SkKMeans.fit_predict
+
+    def spy(self, X, *args, **kwargs):
+        seen.append([p["num_threads"] for p in threadpoolctl.threadpool_info()])
+        return real(self, X, *args, **kwargs)
+
+    monkeypatch.setattr(SkKMeans, "fit_predict", spy)
+    before = [p["num_threads"] for p in threadpoolctl.threadpool_info()]
+    points = np.random.default_rng(0).uniform(0, 100, size=(60, 2))
+    a = clustering.KMeans().cluster_points(points, 4, seed=0)[0]
+    pools = clustering._pools
+    b = clustering.KMeans().cluster_points(points, 4, seed=0)[0]
+    assert pools is not None and clustering._pools is pools  # found once
+    assert np.array_equal(a, b)
+    assert len(seen) == 2 and all(n == 1 for call in seen for n in call)
+    assert [p["num_threads"] for p in threadpoolctl.threadpool_info()] == before
+
+
 def test_two_opt_reaches_known_optimum_on_a_convex_polygon():
     # sites on a circle: the optimal tour is the polygon; start from a scrambled order
     ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
