@@ -479,7 +479,7 @@ class _MathOpt:
             # after our own root (cut rounds, reduced-cost fixing) SCIP's restarts mostly
             # repeat its presolve and root cut loop (200 uniform sites x 4, seed 2: four runs
             # of the root took 12 of 16 s, for 46 nodes; seeds 0-9 without restarts: median
-            # 4.2 s instead of 7.8 s)
+            # 4.2 s instead of 6.5 s, though seed 4 took 35 s instead of 28-30 s)
             params.gscip.int_params["presolving/maxrestarts"] = 0
         if self.solver_type == mo.SolverType.GSCIP and hint:
             # a warm start is near-optimal already; SCIP's primal heuristics then mostly cost
