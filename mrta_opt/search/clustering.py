@@ -85,8 +85,9 @@ _pools = None
 
 def _one_thread():
     """A context limiting the thread pools (OpenMP, BLAS) to one thread. threadpoolctl finds
-    the loaded pools once (after scikit-learn has loaded its own); ``threadpool_limits(1)``
-    searched for them at every call, 6 ms of a 60 ms solve of the paper's instances."""
+    the loaded pools once, at the first fit (scikit-learn has loaded its own by then; a pool
+    loaded later is not limited); ``threadpool_limits(1)`` searched for them at every call,
+    about 4 ms of a 40 ms ``cluster-ls`` solve of the paper's instances."""
     global _pools
     if _pools is None:
         from threadpoolctl import ThreadpoolController
