@@ -310,7 +310,6 @@ class _Cbc:
     def __init__(
         self,
         model: LinearModel,
-        threads: int,
         rel_gap: float,
         lp: bool = False,
         verbose: bool = False,
@@ -324,8 +323,6 @@ class _Cbc:
         s, self.lp, self.rel_gap, self.verbose = self.solver, lp, rel_gap, verbose
         if verbose:
             s.EnableOutput()
-        if not lp and threads > 1:
-            s.SetNumThreads(threads)
         inf = s.infinity()
         self.vars = [
             (s.NumVar if lp or not integer else s.IntVar)(lb, ub, name)
@@ -402,7 +399,6 @@ class _MathOpt:
         self,
         model: LinearModel,
         backend: str,
-        threads: int,
         rel_gap: float,
         verbose: bool = False,
         sparsify: bool = True,
@@ -416,7 +412,7 @@ class _MathOpt:
         types = mathopt.SolverType
         self.solver_type = types.GSCIP if backend == "scip" else types.HIGHS
         self.callbacks = backend == "scip"
-        self.threads, self.rel_gap, self.verbose = threads, rel_gap, verbose
+        self.rel_gap, self.verbose = rel_gap, verbose
         self.model = mo = mathopt.Model(name=model.name)
         self.vars = [
             mo.add_variable(lb=lb, ub=ub, is_integer=integer, name=name)
@@ -469,8 +465,6 @@ class _MathOpt:
             relative_gap_tolerance=self.rel_gap,
             enable_output=self.verbose,
         )
-        if self.solver_type != mo.SolverType.GSCIP and self.threads > 1:
-            params.threads = self.threads
         if self.solver_type == mo.SolverType.GSCIP and not self.sparsify:
             # SCIP's sparsify presolver cycles without end on some route-cost rows (6 sites,
             # 3 robots, rows cost_k <= 90.5: presolve rounds for ever, no bound)
@@ -704,7 +698,6 @@ class _CoreLP:
 def _backend(
     model: LinearModel,
     backend: str,
-    threads: int,
     rel_gap: float,
     verbose: bool,
     sparsify: bool = True,
@@ -714,10 +707,8 @@ def _backend(
     models of robot costs, task types and the makespan, where it was seen to cycle);
     ``restarts=False`` SCIP's restarts (for a model whose root our cut rounds have done)."""
     if backend == "cbc":
-        return _Cbc(model, threads, rel_gap, verbose=verbose)
-    return _MathOpt(
-        model, backend, threads, rel_gap, verbose=verbose, sparsify=sparsify, restarts=restarts
-    )
+        return _Cbc(model, rel_gap, verbose=verbose)
+    return _MathOpt(model, backend, rel_gap, verbose=verbose, sparsify=sparsify, restarts=restarts)
 
 
 def _is_makespan(instance: Instance) -> bool:
@@ -757,7 +748,9 @@ class MilpSolver(BaseSolver):
         objectives; small instances). Anything but min-sum on robots alike needs
         ``three_index``.
     threads
-        Threads for CBC and HiGHS (SCIP runs single-threaded).
+        ``1``, the only value: every backend runs on one thread in OR-Tools' build (CBC is
+        built without threads, HiGHS takes a thread count only for the whole process, SCIP is
+        serial). A larger value is refused rather than ignored.
     rel_gap
         Stop when ``(value - bound) / value <= rel_gap``; the result is then ``OPTIMAL``
         within that gap. ``0`` proves optimality.
@@ -811,6 +804,15 @@ class MilpSolver(BaseSolver):
                 f"from {', '.join(FORMULATIONS)}"
             )
         check_int("threads", self.threads, 1)
+        if self.threads > 1:
+            # CBC's "-threads 2" is an unknown command there ("No match for threads", on
+            # stdout); HiGHS: "threads not supported for HiGHS solver, this must be set using
+            # globals"
+            raise SolverError(
+                f"threads: every backend here runs on one thread (OR-Tools' CBC is built "
+                f"without threads, its HiGHS takes a thread count only for the whole process, "
+                f"SCIP is serial), got {self.threads}"
+            )
         check_number("rel_gap", self.rel_gap, 0, below=1)
         if self.warm_start is not None and self.warm_start != "auto":
             from . import available
@@ -986,7 +988,6 @@ class MilpSolver(BaseSolver):
             backend = _backend(
                 model,
                 self.backend,
-                self.threads,
                 self.rel_gap,
                 self.verbose,
                 sparsify=not _beyond_two_index(instance),
@@ -1152,7 +1153,6 @@ class MilpSolver(BaseSolver):
             )
             solver = MilpSolver(
                 backend=self.backend,
-                threads=self.threads,
                 warm_start=warm,
                 root_cuts=max(self.root_cuts, 20),
                 verbose=False,
@@ -1180,9 +1180,7 @@ class MilpSolver(BaseSolver):
         # integral costs: no makespan lies between value and value + 1
         slack = 0.5 if self._integral else 1e-9 * max(1.0, abs(value))
         model = form.tie_break_model(value + slack)
-        backend = _backend(
-            model, self.backend, self.threads, self.rel_gap, self.verbose, sparsify=False
-        )
+        backend = _backend(model, self.backend, self.rel_gap, self.verbose, sparsify=False)
         # a hint only where it is safe (HiGHS can fail on one, CBC ignores it)
         hint = None
         if self.backend == "scip":
@@ -1313,7 +1311,7 @@ class MilpSolver(BaseSolver):
         row proves the incumbent optimal. After each round the LP relaxation with the new cuts
         is re-separated (GLOP), so the next round starts from a stronger model.
         """
-        lp = _Cbc(form.model, 1, 0.0, lp=True) if self.root_cuts and form.has_lazy else None
+        lp = _Cbc(form.model, 0.0, lp=True) if self.root_cuts and form.has_lazy else None
         rounds, use_cutoff = 0, True
         while True:
             if ctx.time_left() <= 0.05:

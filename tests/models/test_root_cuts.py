@@ -29,7 +29,7 @@ def every_plan(form: TwoIndex):
 
 def root_rounds(form: TwoIndex, rounds: int = 30):
     """LP points of a cut loop over the whole model (GLOP) and the cuts each round found."""
-    lp = _Cbc(form.model, 1, 0.0, lp=True)
+    lp = _Cbc(form.model, 0.0, lp=True)
     for _ in range(rounds):
         out = lp.solve(60)
         assert out.kind == "optimal"
@@ -122,7 +122,7 @@ def test_the_core_lp_prices_in_every_column_it_needs():
     inst = uniform(80, seed=2, n_robots=4)
     form = TwoIndex(inst)
     core = _CoreLP(form.model, form.core(k=3))
-    full = _Cbc(form.model, 1, 0.0, lp=True)
+    full = _Cbc(form.model, 0.0, lp=True)
     for _ in range(8):
         a, b = core.solve(60), full.solve(60)
         assert a.kind == b.kind == "optimal"

@@ -60,6 +60,12 @@ def test_registered():
         ({"formulation": "four_index"}, "formulation"),
         ({"threads": 0}, "threads"),
         ({"threads": 1.5}, "threads"),
+        # no backend of OR-Tools' build takes a thread count per solve: CBC's build has no
+        # threads (it printed "No match for threads" on stdout), HiGHS failed with
+        # "threads not supported for HiGHS solver"
+        ({"threads": 2}, "threads"),
+        ({"threads": 2, "backend": "cbc"}, "threads"),
+        ({"threads": 2, "backend": "highs"}, "threads"),
         ({"rel_gap": -0.1}, "rel_gap"),
         ({"rel_gap": 1.0}, "rel_gap"),
         ({"warm_start": "nope"}, "warm_start"),

@@ -24,7 +24,7 @@ def test_time_limited_lp_is_not_a_bound():
     """GLOP stopped by its clock returns no bound (it once read its primal value as one)."""
     inst = uniform(200, 3, n_robots=4)
     form = TwoIndex(inst)
-    out = _Cbc(form.model, 1, 0.0, lp=True).solve(0.001)
+    out = _Cbc(form.model, 0.0, lp=True).solve(0.001)
     assert out.kind != "optimal"
     assert out.bound == -math.inf
 
@@ -55,12 +55,12 @@ def test_cbc_saying_infeasible_at_its_time_limit_proves_nothing(monkeypatch):
     row. Such a verdict is no proof; one well before the limit still is."""
     inst = uniform(40, 5, n_robots=3)
     form = TwoIndex(inst)
-    cbc = _Cbc(form.model, 1, 0.0)
+    cbc = _Cbc(form.model, 0.0)
     cbc.solver = _InfeasibleAtTheLimit(cbc.solver, cbc.pywraplp)
     out = cbc.solve(0.2)
     assert out.kind == "limit" and out.bound == -math.inf and out.x is None
 
-    real = _Cbc(form.model, 1, 0.0)
+    real = _Cbc(form.model, 0.0)
     real.set_cutoff(-1.0)  # nothing costs less than 0: truly infeasible, found at once
     assert real.solve(30.0).kind == "infeasible"
 
