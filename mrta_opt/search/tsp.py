@@ -7,7 +7,9 @@ puts 993 sites on one robot, and the whole gap to LKH-3 was that route's order.
 :func:`improve_route` runs chained LK (:mod:`mrta_opt.search._lk`) on it. A new order keeps
 a route's sites and its service time, so a shorter route is still within its budget and
 serves the same sensors: the move is feasible whatever the instance asks, and it never
-lengthens a route, so neither objective gets worse.
+lengthens a route, so neither objective gets worse. A route of :data:`MERGE_SITES` to
+:data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs of chained LK, and then the best tour
+in the union of their edges (:func:`merge_tours`, tour merging).
 """
 
 from __future__ import annotations
@@ -33,6 +35,18 @@ MAX_DEPTH = 50
 WALK = 50
 #: kicks per call into the kernel (the clock is read between)
 _CHUNK = 200
+#: a route of this many sites or more, up to :data:`MERGE_MAX_SITES`, gets several chained-LK
+#: runs, then their merge
+MERGE_SITES = 200
+#: above this many sites a route keeps one run: at 10,000 x 20 (one route of 9,981 sites, 30 s)
+#: four runs of a quarter of the time each were weaker, and their merge took 3.7 s for no gain
+MERGE_MAX_SITES = 2000
+#: the chained-LK runs (lines) of such a route, each from the route's order with its own seed
+MERGE_LINES = 4
+#: the share of such a route's time kept for the merge (its MIP: 0.1-0.3 s at 1,000 sites)
+MERGE_SHARE = 0.15
+#: the merge's time limit where no clock is set (kicks instead of seconds)
+MERGE_LIMIT = 10.0
 
 
 class TourImprover:
@@ -134,24 +148,81 @@ def improve_routes(
         if end is not None:  # this route's share of the time left
             until = time.perf_counter() + (end - time.perf_counter()) * size / left
         left -= size
-        imp = TourImprover(costs[k], routes[k], depot, seed=seed + k)
-        if not imp.symmetric:
+        lines = MERGE_LINES if MERGE_SITES <= size <= MERGE_MAX_SITES else 1
+        imps = [
+            TourImprover(costs[k], routes[k], depot, seed=seed + k + 7919 * i) for i in range(lines)
+        ]
+        if not imps[0].symmetric:
             continue
-        imp.run(0)
-        cap = None if kicks is None else int(kicks[k])
-        done = 0
-        while cap is None or done < cap:
+        for imp in imps:
+            imp.run(0)
+        # each line's kicks; the lines take turns, a chunk at a time
+        cap = None if kicks is None else -(-int(kicks[k]) // lines)
+        reserve = 0.0
+        if lines > 1 and end is not None:
+            reserve = MERGE_SHARE * max(0.0, until - time.perf_counter())
+        done = np.zeros(lines, dtype=np.int64)
+        turn = 0
+        while True:
             if stop is not None and stop():
                 break
-            if end is not None and time.perf_counter() >= until:
+            if end is not None and time.perf_counter() >= until - reserve:
                 break
-            n = _CHUNK if cap is None else min(_CHUNK, cap - done)
-            imp.run(n)
-            done += n
-        new = imp.route
+            open_ = np.flatnonzero(done < cap) if cap is not None else np.arange(lines)
+            if not open_.size:
+                break
+            j = int(open_[turn % open_.size])
+            turn += 1
+            n = _CHUNK if cap is None else int(min(_CHUNK, cap - done[j]))
+            imps[j].run(n)
+            done[j] += n
+        new = min((imp.route for imp in imps), key=lambda r: _cost(costs[k], depot, r))
+        if lines > 1 and not (stop is not None and stop()):
+            limit = MERGE_LIMIT if end is None else until - time.perf_counter()
+            if limit > 0.02:
+                merged = merge_tours(costs[k], imps[0].nodes, [imp.t for imp in imps], limit)
+                if merged is not None and _cost(costs[k], depot, merged) < _cost(
+                    costs[k], depot, new
+                ):
+                    new = merged
+            if end is not None:  # the time the merge left: chained LK on from the merged tour
+                imp = TourImprover(costs[k], new, depot, seed=seed + k + 7919 * lines)
+                imp.run(0)
+                while time.perf_counter() < until and not (stop is not None and stop()):
+                    imp.run(_CHUNK)
+                if _cost(costs[k], depot, imp.route) < _cost(costs[k], depot, new):
+                    new = imp.route
         if _cost(costs[k], depot, new) <= _cost(costs[k], depot, routes[k]):
             out[k] = new
     return out
+
+
+def merge_tours(
+    cost: np.ndarray, nodes: np.ndarray, tours: Sequence[np.ndarray], time_limit: float
+) -> list[int] | None:
+    """Tour merging: the shortest tour in the union of ``tours``' edges
+    (:class:`~mrta_opt.models.union_tsp.UnionTSP`, solved by SCIP within ``time_limit``
+    seconds, started from the best of them). Each tour is an array of positions in ``nodes``
+    (``nodes[0]`` the depot, as in :class:`TourImprover`); the answer is the route's sites from
+    the depot, or ``None`` if the MIP found no tour in time. Never costlier than the best of
+    ``tours`` when it returns one: SCIP starts from that tour."""
+    from ..models.union_tsp import UnionTSP
+    from ..solvers.milp import _MathOpt
+
+    t0 = time.perf_counter()
+    form = UnionTSP(cost, tours, nodes)
+    best = min(tours, key=lambda t: float(cost[nodes[t], nodes[np.roll(t, -1)]].sum()))
+    backend = _MathOpt(form.model, "scip", 0.0)
+    left = time_limit - (time.perf_counter() - t0)  # building the model counts
+    if left <= 0.01:
+        return None
+    out = backend.solve(left, hint=form.encode(best), lazy=lambda x: form.lazy_cuts(np.rint(x)))
+    if out.x is None:
+        return None
+    tour = form.tour(np.rint(out.x))
+    if tour is None:  # a point SCIP kept without our lazy check: not a tour
+        return None
+    return nodes[tour[1:]].tolist()
 
 
 def _cost(cost: np.ndarray, depot: int, route: Sequence[int]) -> float:
@@ -165,6 +236,23 @@ def load_kernel() -> None:
     xy = np.column_stack([np.cos(angle), np.sin(angle)])
     c = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
     improve_route(c, [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
+
+
+_merge_loaded = False
+
+
+def load_merge() -> None:
+    """Load what :func:`merge_tours` needs (OR-Tools' MathOpt and SCIP: about 0.15 s in a fresh
+    process), by merging two tours of a tiny route; free once done."""
+    global _merge_loaded
+    if _merge_loaded:
+        return
+    angle = np.linspace(0.0, 2 * np.pi, 6, endpoint=False)
+    xy = np.column_stack([np.cos(angle), np.sin(angle)])
+    c = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    tours = [np.arange(6), np.array([0, 2, 1, 3, 4, 5])]
+    merge_tours(c, np.arange(6), tours, MERGE_LIMIT)
+    _merge_loaded = True
 
 
 def worth_polishing(instance: Instance, pairs: int = 4096) -> bool:

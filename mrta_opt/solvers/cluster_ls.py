@@ -32,7 +32,9 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    objective. Skipped where the costs are not symmetric (robots that start away from the
    depot, asymmetric matrices): ruin-and-recreate then has the whole time limit. At 1,000
    sites x 8 robots, where the optimum puts 993 sites on one robot, this step took
-   ``cluster-ls`` at 5 s from +1.49% to +0.11% over LKH-3 (``benchmarks/bench_lkh3.py``).
+   ``cluster-ls`` at 5 s from +1.49% to +0.11% over LKH-3 (``benchmarks/bench_lkh3.py``); tour
+   merging of four runs on such a route (:func:`~mrta_opt.search.tsp.merge_tours`) to about
+   +0.07%.
 5. :func:`~mrta_opt.search.uncross.uncross` (``uncross=True``) removes the crossings between
    robots by tail exchanges that keep the budgets and sensors and do not worsen the objective;
    where it changed something, a descent and another uncross follow. If an exchange is blocked,
@@ -74,8 +76,8 @@ from ..result import Result, Status
 from ..search.clustering import clustered_routes, load_kmeans
 from ..search.construct import fill_idle_robots, greedy_routes, repair_budgets
 from ..search.local_search import LocalSearch, load_kernels
+from ..search.tsp import MERGE_SITES, load_merge, polish, worth_polishing
 from ..search.tsp import load_kernel as load_lk
-from ..search.tsp import polish, worth_polishing
 from ..search.uncross import uncross as uncross_routes
 from ..solution import Solution
 from .base import BaseSolver, Context
@@ -161,6 +163,8 @@ class ClusterLS(BaseSolver):
     def prepare_for(self, instance: Instance) -> None:
         self.prepare()
         load_kernels(instance)  # this instance's variant (types, makespan): not search time
+        if instance.n_sites >= MERGE_SITES:  # a route long enough for tour merging
+            load_merge()
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         timed = ctx.time_limit is not None

@@ -94,8 +94,8 @@ from ..result import Result, Status
 from ..search.local_search import LocalSearch, load_kernels, tiny_instance
 from ..search.split import giant_tour, split
 from ..search.split import load_kernel as load_split_kernel
+from ..search.tsp import MERGE_SITES, load_merge, polish, worth_polishing
 from ..search.tsp import load_kernel as load_lk
-from ..search.tsp import polish, worth_polishing
 from ..solution import Solution
 from .base import BaseSolver, Context
 from .common import check_bool, check_int, check_number, check_probability
@@ -185,6 +185,8 @@ class GeneticAlgorithm(BaseSolver):
     def prepare_for(self, instance: Instance) -> None:
         self.prepare()
         load_kernels(instance)  # the memetic step's variant (types, makespan): not search time
+        if instance.n_sites >= MERGE_SITES:  # a route long enough for tour merging
+            load_merge()
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
         w = float(self.smoothness_weight)
