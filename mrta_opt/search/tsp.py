@@ -133,7 +133,10 @@ def improve_routes(
     kicks, or, with ``seconds``, that much time shared among the routes in proportion to
     their sizes (the time a route leaves unused goes to the next); either way no longer than
     ``stop()`` (a clock) allows. A route never gets costlier; routes of fewer than three sites,
-    and routes whose costs are not symmetric, come back as they were."""
+    and routes whose costs are not symmetric, come back as they were. A route of
+    :data:`MERGE_SITES` to :data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs that
+    share its kicks or its time (less :data:`MERGE_SHARE` of it), then :func:`merge_tours`, then,
+    under a clock, chained LK from the merged tour in whatever time the merge left."""
     if kicks is None and seconds is None:
         raise ValueError("improve_routes: give kicks or seconds")
     out = [list(r) for r in routes]
