@@ -207,8 +207,10 @@ def merge_tours(
     (:class:`~mrta_opt.models.union_tsp.UnionTSP`, solved by SCIP within ``time_limit``
     seconds, started from the best of them). Each tour is an array of positions in ``nodes``
     (``nodes[0]`` the depot, as in :class:`TourImprover`); the answer is the route's sites from
-    the depot, or ``None`` if the MIP found no tour in time. Never costlier than the best of
-    ``tours`` when it returns one: SCIP starts from that tour."""
+    the depot, or ``None`` if the MIP found no tour in time (or the backend failed: a merge is
+    an improvement step, never a reason for a heuristic to fail). Never costlier than the best
+    of ``tours`` when it returns one: SCIP starts from that tour."""
+    from ..errors import SolverError
     from ..models.union_tsp import UnionTSP
     from ..solvers.milp import _MathOpt
 
@@ -219,7 +221,10 @@ def merge_tours(
     left = time_limit - (time.perf_counter() - t0)  # building the model counts
     if left <= 0.01:
         return None
-    out = backend.solve(left, hint=form.encode(best), lazy=lambda x: form.lazy_cuts(np.rint(x)))
+    try:
+        out = backend.solve(left, hint=form.encode(best), lazy=lambda x: form.lazy_cuts(np.rint(x)))
+    except SolverError:  # the backend's own failure: the runs' best tour stands
+        return None
     if out.x is None:
         return None
     tour = form.tour(np.rint(out.x))

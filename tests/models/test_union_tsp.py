@@ -145,3 +145,22 @@ def test_a_long_route_is_merged_and_never_costlier(monkeypatch):
 def test_the_merge_gives_up_when_building_its_model_takes_the_time():
     c = circle(12)
     assert merge_tours(c, np.arange(12), [swapped(12, 2), swapped(12, 8)], 0.0) is None
+
+
+def test_a_failing_backend_leaves_the_runs_best_tour(monkeypatch):
+    from mrta_opt.errors import SolverError
+    from mrta_opt.solvers import milp
+
+    def fail(self, *args, **kwargs):
+        raise SolverError("backend: scip failed: injected")
+
+    monkeypatch.setattr(milp._MathOpt, "solve", fail)
+    c = circle(12)
+    assert merge_tours(c, np.arange(12), [swapped(12, 2), swapped(12, 8)], 10.0) is None
+    load_kernel()
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(0, 100, (MERGE_SITES + 5, 2))
+    cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+    route = list(range(1, len(xy)))
+    out = improve_routes([cost], [route], 0, seed=0, kicks=[100])[0]
+    assert sorted(out) == route and cost_of(cost, [0], out) < cost_of(cost, [0], route)
