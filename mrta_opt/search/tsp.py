@@ -128,13 +128,14 @@ def improve_routes(
     seconds: float | None = None,
     seed: int = 0,
     stop: Callable[[], bool] | None = None,
+    runs: int = MERGE_LINES,
 ) -> list[list[int]]:
     """Each route reordered by chained LK in its robot's costs ``costs[k]``: ``kicks[k]``
     kicks, or, with ``seconds``, that much time shared among the routes in proportion to
     their sizes (the time a route leaves unused goes to the next); either way no longer than
     ``stop()`` (a clock) allows. A route never gets costlier; routes of fewer than three sites,
     and routes whose costs are not symmetric, come back as they were. A route of
-    :data:`MERGE_SITES` to :data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs that
+    :data:`MERGE_SITES` to :data:`MERGE_MAX_SITES` sites gets ``runs`` runs (1: no merging) that
     share its kicks or its time (less :data:`MERGE_SHARE` of it), then :func:`merge_tours`, then,
     under a clock, chained LK from the merged tour in whatever time the merge left."""
     if kicks is None and seconds is None:
@@ -151,7 +152,7 @@ def improve_routes(
         if end is not None:  # this route's share of the time left
             until = time.perf_counter() + (end - time.perf_counter()) * size / left
         left -= size
-        lines = MERGE_LINES if MERGE_SITES <= size <= MERGE_MAX_SITES else 1
+        lines = runs if MERGE_SITES <= size <= MERGE_MAX_SITES else 1
         imps = [
             TourImprover(costs[k], routes[k], depot, seed=seed + k + 7919 * i) for i in range(lines)
         ]
@@ -286,15 +287,24 @@ def polish(
     kicks_per_site: int | None = None,
     seed: int = 0,
     stop: Callable[[], bool] | None = None,
+    merge_runs: int = MERGE_LINES,
 ) -> list[list[int]]:
     """A solution's routes each reordered by chained LK in its robot's own costs
     (:func:`improve_routes`: ``seconds`` shared among the routes, else ``kicks_per_site`` x the
     route's sites; no longer than ``stop()``, a clock, allows), then ``descend(routes)``: the
     local search's moves between routes (:class:`~mrta_opt.search.local_search.LocalSearch`).
+    ``merge_runs``: chained-LK runs merged on a long route (:func:`improve_routes`' ``runs``).
     Keeps every budget and sensor and never worsens the objective."""
     costs = [instance.costs_of(k) for k in range(instance.n_robots)]
     kicks = None if kicks_per_site is None else [kicks_per_site * len(r) for r in routes]
     out = improve_routes(
-        costs, routes, instance.depot, kicks=kicks, seconds=seconds, seed=seed, stop=stop
+        costs,
+        routes,
+        instance.depot,
+        kicks=kicks,
+        seconds=seconds,
+        seed=seed,
+        stop=stop,
+        runs=merge_runs,
     )
     return descend(out)

@@ -123,6 +123,10 @@ class ClusterLS(BaseSolver):
         Share of a time limit for chained Lin-Kernighan on the routes (step 4; 0: none).
     lk_kicks
         Without a time limit, chained LK's kicks per site of a route (0: no chained LK at all).
+    merge_runs
+        Chained-LK runs on a route of 200 to 2,000 sites, then merged: the best tour in the
+        union of their edges, by a MIP (:func:`mrta_opt.search.tsp.merge_tours`; 1: one run, no
+        merging).
     """
 
     iterations: int | None = None
@@ -135,6 +139,7 @@ class ClusterLS(BaseSolver):
     big_cluster: int = 300
     lk_share: float = 0.5
     lk_kicks: int = 3
+    merge_runs: int = 4
 
     capabilities = frozenset({"sum", "makespan", ROBOT_COSTS, TASK_TYPES})
     description = (
@@ -152,6 +157,7 @@ class ClusterLS(BaseSolver):
         check_number("temperature", self.temperature, 0)
         check_number("lk_share", self.lk_share, 0, below=1)
         check_int("lk_kicks", self.lk_kicks, 0)
+        check_int("merge_runs", self.merge_runs, 1, 16)
         check_bool("uncross", self.uncross)
 
     # -- the solve ------------------------------------------------------------------------------
@@ -163,7 +169,7 @@ class ClusterLS(BaseSolver):
     def prepare_for(self, instance: Instance) -> None:
         self.prepare()
         load_kernels(instance)  # this instance's variant (types, makespan): not search time
-        if instance.n_sites >= MERGE_SITES:  # a route long enough for tour merging
+        if self.merge_runs > 1 and instance.n_sites >= MERGE_SITES:  # routes to merge
             load_merge()
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
@@ -248,6 +254,7 @@ class ClusterLS(BaseSolver):
                 kicks_per_site=None if timed else self.lk_kicks,
                 seed=ctx.seed,
                 stop=over if timed else None,
+                merge_runs=self.merge_runs,
             )
             trace["best_cost"].append(ls.objective_value)
 

@@ -135,6 +135,10 @@ class GeneticAlgorithm(BaseSolver):
         (:func:`mrta_opt.search.tsp.polish`; the memetic GA only).
     lk_kicks
         Without a time limit, chained LK's kicks per site of a route (0: no chained LK at all).
+    merge_runs
+        Chained-LK runs on a route of 200 to 2,000 sites, then merged: the best tour in the
+        union of their edges, by a MIP (:func:`mrta_opt.search.tsp.merge_tours`; 1: one run, no
+        merging).
     """
 
     population_size: int = 30
@@ -148,6 +152,7 @@ class GeneticAlgorithm(BaseSolver):
     smoothness_weight: float = 0.0
     lk_share: float = 0.3
     lk_kicks: int = 3
+    merge_runs: int = 4
 
     description = (
         "memetic genetic algorithm: giant tours split optimally (Prins), OX, mutation, local search"
@@ -174,6 +179,7 @@ class GeneticAlgorithm(BaseSolver):
         check_number("smoothness_weight", self.smoothness_weight, 0)
         check_number("lk_share", self.lk_share, 0, below=1)
         check_int("lk_kicks", self.lk_kicks, 0)
+        check_int("merge_runs", self.merge_runs, 1, 16)
 
     def prepare(self) -> None:
         load_kernels()
@@ -185,7 +191,7 @@ class GeneticAlgorithm(BaseSolver):
     def prepare_for(self, instance: Instance) -> None:
         self.prepare()
         load_kernels(instance)  # the memetic step's variant (types, makespan): not search time
-        if instance.n_sites >= MERGE_SITES:  # a route long enough for tour merging
+        if self.merge_runs > 1 and instance.n_sites >= MERGE_SITES:  # routes to merge
             load_merge()
 
     def _solve(self, instance: Instance, ctx: Context) -> Result:
@@ -287,6 +293,7 @@ class GeneticAlgorithm(BaseSolver):
                 kicks_per_site=None if timed else self.lk_kicks,
                 seed=ctx.seed,
                 stop=ctx.expired if timed else None,
+                merge_runs=self.merge_runs,
             )
             if timed:
                 stop = "time limit"

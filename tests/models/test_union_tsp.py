@@ -164,3 +164,33 @@ def test_a_failing_backend_leaves_the_runs_best_tour(monkeypatch):
     route = list(range(1, len(xy)))
     out = improve_routes([cost], [route], 0, seed=0, kicks=[100])[0]
     assert sorted(out) == route and cost_of(cost, [0], out) < cost_of(cost, [0], route)
+
+
+@pytest.mark.parametrize("solver", ["cluster-ls", "ga"])
+def test_merge_runs_is_an_option_of_the_solvers(solver, monkeypatch):
+    import mrta_opt
+    from mrta_opt.errors import SolverError
+    from mrta_opt.generate import paper_instance
+    from mrta_opt.solvers import make
+
+    with pytest.raises(SolverError, match="^merge_runs:"):
+        make(solver, merge_runs=0)
+    calls = []
+    real = tsp.merge_tours
+
+    def spy(*args):
+        if len(args[1]) > 6:  # not load_merge's tiny route
+            calls.append(len(args[2]))
+        return real(*args)
+
+    monkeypatch.setattr(tsp, "merge_tours", spy)
+    inst = paper_instance(sites=MERGE_SITES + 10, robots=2, budget=None, seed=0)
+    # two robots, every one used, no budget: one route of 200 sites or more
+    for runs, expect in ((1, []), (3, [3])):
+        calls.clear()
+        opts = {"merge_runs": runs}
+        if solver == "ga":
+            opts.update(generations=2, population_size=4)
+        res = mrta_opt.solve(inst, solver=solver, seed=0, bound=None, **opts)
+        assert max(len(r) for r in res.solution.routes) >= MERGE_SITES
+        assert calls == expect
