@@ -18,6 +18,9 @@ Which formulation handles what:
     Edge variables of a symmetric matrix, min-sum on robots alike in costs, sensors and
     budget, depot degree ``2m``; subtour, budget (``x(δ(S)) >= 4``) and infeasible-path cuts
     are lazy. Proves the paper's instances.
+``union_tsp`` (:class:`~mrta_opt.models.union_tsp.UnionTSP`)
+    Not Eq. 1, a part of a heuristic: the TSP on the union of a few tours' edges (tour
+    merging), for :func:`mrta_opt.search.tsp.merge_tours`.
 
 Eq. 1 leaves the toolkit two ways: :func:`export.write_model` writes the three-index model as
 an ``.lp`` or ``.mps`` file, and :func:`cvxpy_form.cvxpy_problem` builds it as a
