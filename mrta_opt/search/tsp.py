@@ -141,18 +141,26 @@ def improve_routes(
     if kicks is None and seconds is None:
         raise ValueError("improve_routes: give kicks or seconds")
     out = [list(r) for r in routes]
+
+    def halted() -> bool:
+        return stop is not None and stop()
+
     order = sorted(range(len(routes)), key=lambda k: -len(routes[k]))
     todo = [k for k in order if len(routes[k]) >= 3]
     left = sum(len(routes[k]) for k in todo)
     end = None if seconds is None else time.perf_counter() + seconds
     for k in todo:
-        if stop is not None and stop():
+        if halted():
             break
         size = len(routes[k])
         if end is not None:  # this route's share of the time left
             until = time.perf_counter() + (end - time.perf_counter()) * size / left
         left -= size
         lines = runs if MERGE_SITES <= size <= MERGE_MAX_SITES else 1
+
+        def cost_of(route: Sequence[int], k: int = k) -> float:
+            return _cost(costs[k], depot, route)
+
         imps = [
             TourImprover(costs[k], routes[k], depot, seed=seed + k + 7919 * i) for i in range(lines)
         ]
@@ -168,7 +176,7 @@ def improve_routes(
         done = np.zeros(lines, dtype=np.int64)
         turn = 0
         while True:
-            if stop is not None and stop():
+            if halted():
                 break
             if end is not None and time.perf_counter() >= until - reserve:
                 break
@@ -180,23 +188,21 @@ def improve_routes(
             n = _CHUNK if cap is None else int(min(_CHUNK, cap - done[j]))
             imps[j].run(n)
             done[j] += n
-        new = min((imp.route for imp in imps), key=lambda r: _cost(costs[k], depot, r))
-        if lines > 1 and not (stop is not None and stop()):
+        new = min((imp.route for imp in imps), key=cost_of)
+        if lines > 1 and not halted():
             limit = MERGE_LIMIT if end is None else until - time.perf_counter()
             if limit > 0.02:
                 merged = merge_tours(costs[k], imps[0].nodes, [imp.t for imp in imps], limit)
-                if merged is not None and _cost(costs[k], depot, merged) < _cost(
-                    costs[k], depot, new
-                ):
+                if merged is not None and cost_of(merged) < cost_of(new):
                     new = merged
             if end is not None:  # the time the merge left: chained LK on from the merged tour
                 imp = TourImprover(costs[k], new, depot, seed=seed + k + 7919 * lines)
                 imp.run(0)
-                while time.perf_counter() < until and not (stop is not None and stop()):
+                while time.perf_counter() < until and not halted():
                     imp.run(_CHUNK)
-                if _cost(costs[k], depot, imp.route) < _cost(costs[k], depot, new):
+                if cost_of(imp.route) < cost_of(new):
                     new = imp.route
-        if _cost(costs[k], depot, new) <= _cost(costs[k], depot, routes[k]):
+        if cost_of(new) <= cost_of(routes[k]):
             out[k] = new
     return out
 
@@ -239,12 +245,16 @@ def _cost(cost: np.ndarray, depot: int, route: Sequence[int]) -> float:
     return float(cost[r[:-1], r[1:]].sum())
 
 
+def _circle(n: int) -> np.ndarray:
+    """The distance matrix of ``n`` points on the unit circle (the loaders' tiny route)."""
+    angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    xy = np.column_stack([np.cos(angle), np.sin(angle)])
+    return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+
+
 def load_kernel() -> None:
     """Compile (or load from the disk cache) the kernels, on a tiny tour."""
-    angle = np.linspace(0.0, 2 * np.pi, 10, endpoint=False)
-    xy = np.column_stack([np.cos(angle), np.sin(angle)])
-    c = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-    improve_route(c, [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
+    improve_route(_circle(10), [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
 
 
 _merge_loaded = False
@@ -256,11 +266,8 @@ def load_merge() -> None:
     global _merge_loaded
     if _merge_loaded:
         return
-    angle = np.linspace(0.0, 2 * np.pi, 6, endpoint=False)
-    xy = np.column_stack([np.cos(angle), np.sin(angle)])
-    c = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
     tours = [np.arange(6), np.array([0, 2, 1, 3, 4, 5])]
-    merge_tours(c, np.arange(6), tours, MERGE_LIMIT)
+    merge_tours(_circle(6), np.arange(6), tours, MERGE_LIMIT)
     _merge_loaded = True
 
 
