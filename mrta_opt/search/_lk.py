@@ -23,6 +23,11 @@ et al., the default of Concorde's ``linkern``); LK repairs the tour from the kic
 endpoints, and the result is kept if it is no costlier than before the kick, else the tour
 before the kick is restored.
 ``np.random`` is numba's own generator, seeded by the caller.
+
+Every helper of :func:`lk_descent` is inlined into it (``inline="always"``): numba increments
+and decrements the reference count of each array passed in a call, with atomic operations, and
+with ``_lk_move``, ``_flip`` and ``_reverse`` as calls that was about a third of a kick's time.
+Inlined, a kick on the 993-site route of 1,000 x 8 costs 1.2-1.5x less, with the same tours.
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ def _step(t, pos, n, a, d):
     return t[p]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _reverse(t, pos, n, i, j):
     """Reverse the cyclic interval of positions ``i..j`` (upwards, inclusive), or the rest of
     the cycle when that is shorter: the same cycle either way. Its own inverse."""
@@ -103,7 +108,7 @@ def _tabu(ed, nf, t2, c3, c4):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _flip(t, pos, n, t2, t4, d, flips, nf):
     """Reverse the path ``t2 .. t4`` (direction ``d``); record the interval for undo."""
     if d == 1:
@@ -172,7 +177,7 @@ def _scratch(levels, k):
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps):
     """One LK move from ``t1`` with ``t2`` its neighbour in direction ``d0``. Returns
     ``(gain, touched count)``: the tour is improved by ``gain > 0`` and ``touched[:count]`` are
