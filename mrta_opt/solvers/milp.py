@@ -76,7 +76,9 @@ Formulations: ``two_index`` (min-sum, symmetric costs, robots alike in costs, se
 budget; the strong one), ``three_index`` (Eq. 1 with per-robot costs and budgets, task types,
 both objectives, MTZ, any cost matrix; small instances), or ``auto``: ``two_index`` where it
 applies, else ``three_index``. Robot-specific costs, task types and the makespan always take
-``three_index``; asking for ``two_index`` on them is a :class:`SolverError`.
+``three_index``; asking for ``two_index`` on them is a :class:`SolverError`. With one robot the
+makespan is the total cost: such an instance is solved as its min-sum copy (two-index where it
+applies), with the same optimum and bound.
 
 **The objective** (:attr:`Instance.objective`). Every value this solver compares, bounds and
 reports is the objective's: the incumbent is ranked by ``(value, total cost)``, and for the
@@ -715,6 +717,15 @@ def _is_makespan(instance: Instance) -> bool:
     return instance.objective is Objective.MAKESPAN
 
 
+def _one_robot_as_sum(instance: Instance) -> Instance:
+    """With one robot its route is the whole plan and the makespan is the total cost: the
+    min-sum copy of a one-robot makespan instance (which the two-index model can take), else
+    ``instance`` itself."""
+    if _is_makespan(instance) and instance.n_robots == 1:
+        return instance.with_objective(Objective.SUM)
+    return instance
+
+
 def _needs(instance: Instance) -> str:
     return ", ".join(sorted(instance.requirements))
 
@@ -866,6 +877,7 @@ class MilpSolver(BaseSolver):
     # -- formulation ----------------------------------------------------------------------------
     def build(self, instance: Instance):
         """The formulation this solver would use for ``instance`` (raises on a misfit)."""
+        instance = _one_robot_as_sum(instance)
         n, m = instance.n_nodes, instance.n_robots
         beyond = _beyond_two_index(instance)
         two_ok = not beyond and instance.symmetric and np.unique(instance.budgets).size == 1
@@ -900,6 +912,14 @@ class MilpSolver(BaseSolver):
 
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
+        as_sum = _one_robot_as_sum(instance)
+        if as_sum is not instance:
+            # the same optimum and bound; the three-index MTZ model of the makespan would not
+            # prove a 34-site tour in 20 s, the two-index model does in a fraction of a second
+            result = self._solve(as_sum, ctx)
+            said = "one robot: its makespan is its total cost, solved as min-sum"
+            result.message = "; ".join(m for m in (said, result.message) if m)
+            return result
         if instance.n_sites <= self.dp_sites and (
             estimated_seconds_for(instance) <= max(ctx.time_left(), 0.5)
         ):
