@@ -12,7 +12,9 @@ Backends:
     or a cut-free round) is kept across rounds and enters every round as the row
     ``objective <= incumbent - tolerance``; a round infeasible under it proves the incumbent
     optimal. After each round the LP relaxation with the new cuts is re-separated (GLOP).
-    Works with every formulation.
+    Works with every formulation. CBC's time limit counts CPU seconds: on a machine with
+    more jobs than cores it is cut to this process's share of a core (:func:`_cpu_share`), so
+    that the answer still comes within the limit on the clock.
 ``highs``
     HiGHS through MathOpt, which ignores callbacks: the same re-solve loop as CBC.
 
@@ -304,6 +306,22 @@ def _pywraplp_row(solver, r: Row, mask: np.ndarray, var):
     return ct
 
 
+def _cpu_share() -> float:
+    """The share of a core this process can expect now (1 on a machine with a core to spare).
+
+    CBC's time limit counts the process's CPU seconds, not seconds on the clock: on a machine
+    running more jobs than it has cores, a limit of ``t`` takes ``t / share`` on the clock (a
+    28-site makespan instance, 2 cores, load 2.97: 19.2 CPU seconds took 29.4 s). The share is
+    the cores over the one-minute load average, which counts this process too; ``1`` where
+    the system does not tell."""
+    try:
+        load = os.getloadavg()[0]
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return 1.0
+    return 1.0 if load <= cores else max(0.1, cores / load)
+
+
 class _Cbc:
     """CBC (or GLOP for LPs) through pywraplp; rows can be added between solves."""
 
@@ -365,6 +383,8 @@ class _Cbc:
         """One solve. For an LP, only a solve proved optimal carries a bound (its value): the
         primal value of a simplex stopped by its time limit bounds nothing."""
         pl, s = self.pywraplp, self.solver
+        if not self.lp:  # CBC's clock is CPU time; GLOP's is the wall clock
+            time_limit *= _cpu_share()
         limit_ms = max(1, int(min(time_limit, 1e6) * 1000))
         s.SetTimeLimit(limit_ms)
         params = pl.MPSolverParameters()

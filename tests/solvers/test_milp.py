@@ -233,6 +233,50 @@ def test_time_limit_reports_incumbent_and_bound(backend):
     assert 0 < res.lower_bound <= res.total_cost and res.gap > 0
 
 
+def test_cbc_limit_is_scaled_to_the_cpu_share(monkeypatch):
+    # CBC counts CPU seconds: with three jobs on two cores each gets two thirds of a core, and
+    # a limit of 19.2 CPU seconds took 29.4 s on the clock
+    from mrta_opt.solvers import milp
+
+    monkeypatch.setattr(milp.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(milp.os, "getloadavg", lambda: (3.0, 3.0, 3.0))
+    assert milp._cpu_share() == pytest.approx(2 / 3)
+    monkeypatch.setattr(milp.os, "getloadavg", lambda: (1.5, 1.0, 1.0))
+    assert milp._cpu_share() == 1.0  # a core to spare
+    monkeypatch.setattr(milp.os, "getloadavg", lambda: (500.0, 1.0, 1.0))
+    assert milp._cpu_share() == 0.1  # never below a tenth
+
+    def unknown():
+        raise OSError("no load average here")
+
+    monkeypatch.setattr(milp.os, "getloadavg", unknown)
+    assert milp._cpu_share() == 1.0
+    # and the MIP's limit is what the share leaves of the clock's
+    seen = []
+    monkeypatch.setattr(milp, "_cpu_share", lambda: 0.5)
+    inst = euclid([[0, 0], [3, 0], [0, 4], [3, 4]], n_robots=1)
+    form = make("milp").build(inst)
+    cbc = milp._Cbc(form.model, 0.0)
+    set_limit = cbc.solver.SetTimeLimit
+    cbc.solver = _Recorder(cbc.solver, seen, set_limit)
+    assert cbc.solve(8.0).kind == "optimal"
+    assert seen == [4000]
+
+
+class _Recorder:
+    """A pywraplp solver that records the time limits it is given."""
+
+    def __init__(self, solver, seen, set_limit):
+        self._solver, self._seen, self._set = solver, seen, set_limit
+
+    def SetTimeLimit(self, ms):  # noqa: N802 (pywraplp's name)
+        self._seen.append(ms)
+        self._set(ms)
+
+    def __getattr__(self, name):
+        return getattr(self._solver, name)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", [DEFAULT_BACKEND] if SMALL else BACKENDS)
 @pytest.mark.parametrize(
