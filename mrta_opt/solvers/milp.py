@@ -21,7 +21,10 @@ Backends:
 The steps of a solve, each within the time limit:
 
 1. Instances of at most ``dp_sites`` (default 15) sites go to the exact subset DP
-   (:mod:`.subset_dp`): a verdict, optimal or infeasible, in well under a second.
+   (:mod:`.subset_dp`): a verdict, optimal or infeasible, in well under a second. Up to
+   ``dp_hard_sites`` (18) sites, so do those that the MIP proves slowly (the three-index
+   model, budgets) when the DP's estimated time fits the limit: a verdict in at most a few
+   seconds.
 2. A Held-Karp bound (:func:`mrta_opt.bounds.held_karp_bound`, a few hundredths of a second):
    if the robots' budgets together cannot cover it, the answer is infeasible at once.
 3. A heuristic solution (``warm_start``, default ``"auto"``: ``cluster-ls`` when registered,
@@ -804,6 +807,15 @@ class MilpSolver(BaseSolver):
         (:mod:`~mrta_opt.solvers.subset_dp`) instead of a MILP: a verdict, optimal or
         infeasible, in well under a second however tight the budgets (at most 18; 0 always
         builds the MILP).
+    dp_hard_sites
+        Up to this many sites (at most 18) the DP also takes the instances that the MIP proves
+        slowly, when its estimated time fits the limit: those of the three-index model
+        (makespan, robot-specific costs, task types, asymmetric costs, budgets per robot) and
+        those with a budget. On 60 random instances of 14-18 sites (the draws of
+        ``benchmarks/crosscheck_exact.py``) the DP gave every verdict in at most 5 s, where
+        SCIP ended 23 of them at a 20 s limit; without a budget the two-index MIP is the
+        faster (18 sites x 4 robots: 0.2 s against 3.8 s). ``dp_sites=0`` turns the DP off
+        altogether.
     verbose
         Print the backend's log (on stderr, never into the summary on stdout).
     """
@@ -822,6 +834,7 @@ class MilpSolver(BaseSolver):
     node_cuts: bool = False
     max_vars: int = 200_000
     dp_sites: int = 15
+    dp_hard_sites: int = DP_MAX_SITES
     verbose: bool = False
 
     def __post_init__(self) -> None:
@@ -857,6 +870,7 @@ class MilpSolver(BaseSolver):
         check_int("root_cuts", self.root_cuts, 0)
         check_int("max_vars", self.max_vars, 1)
         check_int("dp_sites", self.dp_sites, 0, DP_MAX_SITES)
+        check_int("dp_hard_sites", self.dp_hard_sites, 0, DP_MAX_SITES)
 
     def prepare(self) -> None:
         """OR-Tools' backends, the subset DP's kernels and the warm start's own loading."""
@@ -940,9 +954,7 @@ class MilpSolver(BaseSolver):
             said = "one robot: its makespan is its total cost, solved as min-sum"
             result.message = "; ".join(m for m in (said, result.message) if m)
             return result
-        if instance.n_sites <= self.dp_sites and (
-            estimated_seconds_for(instance) <= max(ctx.time_left(), 0.5)
-        ):
+        if self._by_dp(instance) and estimated_seconds_for(instance) <= max(ctx.time_left(), 0.5):
             return self._solve_dp(instance)
         makespan = instance.objective is Objective.MAKESPAN
         try:
@@ -1096,21 +1108,45 @@ class MilpSolver(BaseSolver):
             message="; ".join(messages),
         )
 
+    def _by_dp(self, instance: Instance) -> bool:
+        """Whether the subset DP takes ``instance`` (its time estimate aside): up to
+        ``dp_sites`` sites; up to ``dp_hard_sites`` those the MIP proves slowly."""
+        n = instance.n_sites
+        if not self.dp_sites or n > max(self.dp_sites, self.dp_hard_sites):
+            return False
+        return n <= self.dp_sites or self._slow_for_mip(instance)
+
+    @staticmethod
+    def _slow_for_mip(instance: Instance) -> bool:
+        """The three-index model's instances, and those with a budget."""
+        two_index = (
+            not _beyond_two_index(instance)
+            and instance.symmetric
+            and np.unique(instance.budgets).size == 1
+        )
+        return not two_index or bool(np.isfinite(instance.budgets).any())
+
     def _solve_dp(self, instance: Instance) -> Result:
         """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s."""
         value, routes = solve_subsets(instance)
+        n = instance.n_sites
+        why = (
+            f"{n} sites <= dp_sites"
+            if n <= self.dp_sites
+            else f"{n} sites <= dp_hard_sites, which the MIP proves slowly"
+        )
         if routes is None:
             return Result(
                 None,
                 Status.INFEASIBLE,
-                message=f"budget: the subset DP (exact up to dp_sites={self.dp_sites} sites) "
-                "proved that no assignment of sites to robots meets the budgets",
+                message=f"budget: the subset DP ({why}) proved that no assignment of sites to "
+                "robots meets the budgets",
             )
         return Result(
             Solution.from_indices(instance, routes),
             Status.OPTIMAL,
             lower_bound=value,
-            message=f"solved exactly by the subset DP ({instance.n_sites} sites <= dp_sites)",
+            message=f"solved exactly by the subset DP ({why})",
         )
 
     def _check_bound(self, bound: float, best: float, source: str) -> None:

@@ -71,6 +71,9 @@ def test_registered():
         ({"warm_start": "nope"}, "warm_start"),
         ({"root_cuts": -1}, "root_cuts"),
         ({"max_vars": 0}, "max_vars"),
+        ({"dp_sites": 19}, "dp_sites"),
+        ({"dp_hard_sites": 19}, "dp_hard_sites"),
+        ({"dp_hard_sites": -1}, "dp_hard_sites"),
     ],
 )
 def test_bad_options(options, field):
@@ -231,6 +234,43 @@ def test_time_limit_reports_incumbent_and_bound(backend):
     assert res.runtime_s <= 1.1 * limit + 2
     assert res.solution is not None and res.lower_bound is not None
     assert 0 < res.lower_bound <= res.total_cost and res.gap > 0
+
+
+def _seventeen(**kw) -> Instance:
+    rng = np.random.default_rng(7)
+    return euclid(np.r_[[[0, 0]], rng.uniform(0, 100, (17, 2))], n_robots=3, **kw)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"objective": "makespan"},  # the three-index model
+        {"budgets": 300.0},  # two-index, with a budget
+        {"budgets": [300.0, 400.0, 500.0]},  # budgets per robot: three-index
+    ],
+)
+def test_the_dp_takes_what_the_mip_proves_slowly_up_to_18_sites(kw):
+    inst = _seventeen(**kw)
+    res = make("milp").solve(inst, time_limit=60)
+    assert "subset DP (17 sites <= dp_hard_sites" in res.message
+    # a verdict, the one the DP gives when asked for by dp_sites (its answers are checked
+    # against brute force in tests/solvers/test_subset_dp.py)
+    assert res.status in (Status.OPTIMAL, Status.INFEASIBLE)
+    by_dp = make("milp", dp_sites=18).solve(inst, time_limit=60)
+    assert by_dp.status is res.status and by_dp.objective_value == res.objective_value
+
+
+def test_the_mip_keeps_what_it_proves_fast_and_dp_sites_0_turns_the_dp_off():
+    easy = make("milp").solve(_seventeen(), time_limit=60)  # two-index, no budget
+    assert easy.status is Status.OPTIMAL and "subset DP" not in easy.message
+    for options in ({"dp_sites": 0}, {"dp_hard_sites": 0}, {"dp_hard_sites": 16}):
+        res = make("milp", **options).solve(_seventeen(budgets=300.0), time_limit=60)
+        assert "subset DP" not in res.message, options
+    # nor does the DP start when its estimate does not fit the limit (18 x 8: about 4 s)
+    rng = np.random.default_rng(3)
+    big = euclid(np.r_[[[0, 0]], rng.uniform(0, 100, (18, 2))], n_robots=8, budgets=300.0)
+    res = make("milp").solve(big, time_limit=1.0)
+    assert "subset DP" not in res.message
 
 
 def test_cbc_limit_is_scaled_to_the_cpu_share(monkeypatch):
