@@ -765,6 +765,15 @@ def _beyond_two_index(instance: Instance) -> str:
     return " and ".join(what)
 
 
+def _fits_two_index(instance: Instance) -> bool:
+    """Whether the two-index model can take ``instance`` (what ``formulation="auto"`` asks)."""
+    return (
+        not _beyond_two_index(instance)
+        and instance.symmetric
+        and np.unique(instance.budgets).size == 1
+    )
+
+
 # -- the solver --------------------------------------------------------------------------------
 @register("milp")
 @dataclass
@@ -914,7 +923,7 @@ class MilpSolver(BaseSolver):
         instance = _one_robot_as_sum(instance)
         n, m = instance.n_nodes, instance.n_robots
         beyond = _beyond_two_index(instance)
-        two_ok = not beyond and instance.symmetric and np.unique(instance.budgets).size == 1
+        two_ok = _fits_two_index(instance)
         name = self.formulation
         if name == "auto":
             name = "two_index" if two_ok else "three_index"
@@ -1119,12 +1128,7 @@ class MilpSolver(BaseSolver):
     @staticmethod
     def _slow_for_mip(instance: Instance) -> bool:
         """The three-index model's instances, and those with a budget."""
-        two_index = (
-            not _beyond_two_index(instance)
-            and instance.symmetric
-            and np.unique(instance.budgets).size == 1
-        )
-        return not two_index or bool(np.isfinite(instance.budgets).any())
+        return not _fits_two_index(instance) or bool(np.isfinite(instance.budgets).any())
 
     def _solve_dp(self, instance: Instance) -> Result:
         """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s."""
