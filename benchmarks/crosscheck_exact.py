@@ -57,11 +57,10 @@ def draw(seed: int, lo: int, hi: int) -> tuple[Instance, str]:
     objective = "makespan" if rng.random() < 0.2 else "sum"
     farthest = float((cost[0, 1:] + cost[1:, 0]).max())
     budget_kind = str(rng.choice(["none", "tight", "mid"]))
-    budget = {
-        "none": None,
-        "tight": farthest * float(rng.uniform(1.0, 1.3)),
-        "mid": farthest * float(rng.uniform(1.3, 2.5)),
-    }[budget_kind]
+    budget = None
+    if budget_kind != "none":
+        lo, hi = (1.0, 1.3) if budget_kind == "tight" else (1.3, 2.5)
+        budget = farthest * float(rng.uniform(lo, hi))
     inst = Instance(
         cost=cost,
         coords=None if kind == "asym" else xy,
