@@ -83,7 +83,7 @@ both objectives, MTZ, any cost matrix; small instances), or ``auto``: ``two_inde
 applies, else ``three_index``. Robot-specific costs, task types and the makespan always take
 ``three_index``; asking for ``two_index`` on them is a :class:`SolverError`. With one robot the
 makespan is the total cost: such an instance is solved as its min-sum copy (two-index where it
-applies), with the same optimum and bound.
+applies), with the same optimum and bound, unless ``three_index`` is asked for by name.
 
 **The objective** (:attr:`Instance.objective`). Every value this solver compares, bounds and
 reports is the objective's: the incumbent is ranked by ``(value, total cost)``, and for the
@@ -740,11 +740,11 @@ def _is_makespan(instance: Instance) -> bool:
     return instance.objective is Objective.MAKESPAN
 
 
-def _one_robot_as_sum(instance: Instance) -> Instance:
+def _one_robot_as_sum(instance: Instance, formulation: str) -> Instance:
     """With one robot its route is the whole plan and the makespan is the total cost: the
     min-sum copy of a one-robot makespan instance (which the two-index model can take), else
-    ``instance`` itself."""
-    if _is_makespan(instance) and instance.n_robots == 1:
+    ``instance`` itself. ``formulation="three_index"`` keeps the makespan model asked for."""
+    if _is_makespan(instance) and instance.n_robots == 1 and formulation != "three_index":
         return instance.with_objective(Objective.SUM)
     return instance
 
@@ -920,7 +920,7 @@ class MilpSolver(BaseSolver):
     # -- formulation ----------------------------------------------------------------------------
     def build(self, instance: Instance):
         """The formulation this solver would use for ``instance`` (raises on a misfit)."""
-        instance = _one_robot_as_sum(instance)
+        instance = _one_robot_as_sum(instance, self.formulation)
         n, m = instance.n_nodes, instance.n_robots
         beyond = _beyond_two_index(instance)
         two_ok = _fits_two_index(instance)
@@ -955,7 +955,7 @@ class MilpSolver(BaseSolver):
 
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
-        as_sum = _one_robot_as_sum(instance)
+        as_sum = _one_robot_as_sum(instance, self.formulation)
         if as_sum is not instance:
             # the same optimum and bound; the three-index MTZ model of the makespan would not
             # prove a 34-site tour in 20 s, the two-index model does in a fraction of a second

@@ -77,6 +77,11 @@ def test_one_robot_makespan_is_solved_as_its_min_sum_copy():
     by_mip = make("milp", dp_sites=0).solve(small, time_limit=60)
     assert by_dp.status is by_mip.status is Status.OPTIMAL
     assert by_dp.objective_value == pytest.approx(by_mip.objective_value, rel=1e-9)
+    # the three-index makespan model, asked for by name, is what solves it then
+    named = make("milp", dp_sites=0, formulation="three_index").solve(small, time_limit=60)
+    assert "one robot" not in named.message and named.status is Status.OPTIMAL
+    assert named.objective_value == pytest.approx(by_mip.objective_value, rel=1e-9)
+    assert isinstance(make("milp", formulation="three_index").build(small), ThreeIndex)
 
 
 @dataclass
