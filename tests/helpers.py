@@ -27,6 +27,16 @@ def uniform(n_sites: int, seed: int = 0, **kw) -> Instance:
     return euclidean(np.vstack([[0.0, 0.0], rng.uniform(0, 100, (n_sites, 2))]), **kw)
 
 
+def benchmark_script(name: str):
+    """The module ``benchmarks/<name>.py``, loaded from its file (benchmarks is no package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def paper_files() -> list[Path]:
     """The bundled paper-scenario instances, seed order."""
     found = [p for p in INSTANCES.glob("paper-s*.vrp") if re.fullmatch(r"paper-s\d+", p.stem)]

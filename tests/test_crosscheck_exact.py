@@ -3,24 +3,13 @@ real run of it agrees."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from helpers import benchmark_script
 
 from mrta_opt.result import Result, Status
 from mrta_opt.solution import Solution
 
-
-def _module():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "crosscheck_exact.py"
-    spec = importlib.util.spec_from_file_location("crosscheck_exact", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-CX = _module()
+CX = benchmark_script("crosscheck_exact")
 
 
 def _result(status: Status, value: float | None, bound: float | None) -> Result:

@@ -7,7 +7,7 @@ import csv
 import math
 
 import pytest
-from helpers import INSTANCES
+from helpers import INSTANCES, benchmark_script
 
 import mrta_opt
 from mrta_opt.io.solutions import read_solution
@@ -62,13 +62,7 @@ def test_lkh3_tour_and_milp_agree_on_small_cases(name, m):
 
 
 def _certify_script():
-    import importlib.util
-
-    path = INSTANCES.parent / "benchmarks" / "certify_lkh3.py"
-    spec = importlib.util.spec_from_file_location("certify_lkh3", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("certify_lkh3")
 
 
 @pytest.mark.parametrize(

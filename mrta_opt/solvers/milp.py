@@ -1119,19 +1119,17 @@ class MilpSolver(BaseSolver):
 
     def _by_dp(self, instance: Instance) -> bool:
         """Whether the subset DP takes ``instance`` (its time estimate aside): up to
-        ``dp_sites`` sites; up to ``dp_hard_sites`` those the MIP proves slowly."""
+        ``dp_sites`` sites; up to ``dp_hard_sites`` those the MIP proves slowly, the
+        three-index model's and those with a budget."""
         n = instance.n_sites
         if not self.dp_sites or n > max(self.dp_sites, self.dp_hard_sites):
             return False
-        return n <= self.dp_sites or self._slow_for_mip(instance)
-
-    @staticmethod
-    def _slow_for_mip(instance: Instance) -> bool:
-        """The three-index model's instances, and those with a budget."""
-        return not _fits_two_index(instance) or bool(np.isfinite(instance.budgets).any())
+        budgeted = bool(np.isfinite(instance.budgets).any())
+        return n <= self.dp_sites or budgeted or not _fits_two_index(instance)
 
     def _solve_dp(self, instance: Instance) -> Result:
-        """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s."""
+        """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s
+        up to 15 sites and in a few seconds at 18."""
         value, routes = solve_subsets(instance)
         n = instance.n_sites
         why = (
