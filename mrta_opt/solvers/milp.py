@@ -92,7 +92,10 @@ min-sum bound over the robots, whichever is larger), raised by the MIP's dual bo
 Infeasibility by budgets (:func:`mrta_opt.bounds.fleet_budget_proof`) is always judged on the
 Held-Karp bound of the total. Once the makespan is proven, a second solve holds every route
 within it and minimises the total (the tie-break); its message says whether that total is
-proven least among the plans of that makespan or only the best found in time. A makespan not
+proven least among the plans of that makespan or only the best found in time. On robots
+alike without service times that second solve is the min-sum instance whose budget is the
+makespan (the subset DP or the two-index model, from the makespan's plan); otherwise the
+three-index model with ``z`` fixed. A makespan not
 proven leaves the total unminimised too, and the message says so.
 
 The warm start comes only from a heuristic that declares what the instance requires
@@ -749,6 +752,17 @@ def _one_robot_as_sum(instance: Instance, formulation: str) -> Instance:
     return instance
 
 
+def _capped_sum(instance: Instance, cap: float) -> Instance | None:
+    """The makespan's tie-break as a min-sum instance: ``instance`` with every budget at most
+    ``cap``, where a budget bounds a route's cost (no service times) and the copy fits the
+    two-index model; else ``None``."""
+    if instance.service_times.any():
+        return None
+    budgets = np.minimum(instance.budgets, cap)
+    capped = instance.with_objective(Objective.SUM).replace(budgets=budgets)
+    return capped if _fits_two_index(capped) else None
+
+
 def _needs(instance: Instance) -> str:
     return ", ".join(sorted(instance.requirements))
 
@@ -955,6 +969,13 @@ class MilpSolver(BaseSolver):
 
     # -- solve ----------------------------------------------------------------------------------
     def _solve(self, instance: Instance, ctx: Context) -> Result:
+        return self._solve_with(instance, ctx)
+
+    def _solve_with(
+        self, instance: Instance, ctx: Context, start: list[list[int]] | None = None
+    ) -> Result:
+        """The solve; ``start``: a plan of ``instance`` (matrix indices) to start from
+        instead of the warm-start heuristic's (the makespan's tie-break passes its plan)."""
         as_sum = _one_robot_as_sum(instance, self.formulation)
         if as_sum is not instance:
             # the same optimum and bound; the three-index MTZ model of the makespan would not
@@ -998,7 +1019,9 @@ class MilpSolver(BaseSolver):
 
         incumbent: list[list[int]] | None = None
         best = total = math.inf
-        if self.warm_start is not None:
+        if start is not None:
+            incumbent = [list(r) for r in start]
+        elif self.warm_start is not None:
             # a model that cannot be built and solved in time leaves the clock to the warm start
             share = _WARM_SHARE
             if (
@@ -1007,12 +1030,12 @@ class MilpSolver(BaseSolver):
             ):
                 share = 0.9
             incumbent = self._warm_start(instance, ctx, messages, share)
-            if incumbent is not None:
-                costs = instance.route_costs(incumbent)
-                total = sum(costs)
-                best = total if not makespan else max(costs, default=0.0)
-                self._check_bound(bound, best, source)
-                ctx.report(best_cost=best, stage="warm start")
+        if incumbent is not None:
+            costs = instance.route_costs(incumbent)
+            total = sum(costs)
+            best = total if not makespan else max(costs, default=0.0)
+            self._check_bound(bound, best, source)
+            ctx.report(best_cost=best, stage="warm start")
         hint = None if incumbent is None else form.encode(incumbent)
         self._x_best, self._best_value = hint, best
 
@@ -1257,6 +1280,9 @@ class MilpSolver(BaseSolver):
             return routes
         # integral costs: no makespan lies between value and value + 1
         slack = 0.5 if self._integral else 1e-9 * max(1.0, abs(value))
+        capped = _capped_sum(inst, value + slack) if self.formulation == "auto" else None
+        if capped is not None:
+            return self._tie_break_as_sum(capped, inst, routes, value, messages, ctx)
         model = form.tie_break_model(value + slack)
         backend = _backend(model, self.backend, self.rel_gap, self.verbose, sparsify=False)
         # a hint only where it is safe (HiGHS can fail on one, CBC ignores it)
@@ -1292,6 +1318,48 @@ class MilpSolver(BaseSolver):
             messages.append(
                 f"makespan proven; total cost {total:.6g} not proven least among plans of "
                 f"that makespan{bound}: {why}"
+            )
+        return routes
+
+    def _tie_break_as_sum(
+        self, capped: Instance, inst: Instance, routes, value: float, messages, ctx
+    ) -> list:
+        """The tie-break on robots alike without service times: the min-sum instance whose
+        budget holds every route within the makespan (:func:`_capped_sum`), solved from
+        ``routes`` by this solver's min-sum path (the subset DP or the two-index model). The
+        three-index tie-break did not prove 12 sites x 4 robots in 60 s (a bound 28% short)."""
+        from ..solution import problems
+
+        total = sum(inst.route_costs(routes))
+        result = self._solve_with(capped, ctx, start=routes)
+        self._instance = inst
+        if result.status is Status.INFEASIBLE:
+            raise InternalError(
+                f"milp: no plan within the makespan {value:.10g} was found possible, but a "
+                f"validated one exists, on {inst.name}: a bound or model is invalid"
+            )
+        if result.solution is not None:
+            found = result.solution.index_routes(capped)
+            costs = inst.route_costs(found)
+            same = max(costs, default=0.0) <= value + 1e-9 * max(1.0, abs(value))
+            if (
+                same
+                and sum(costs) < total
+                and not problems(inst, Solution.from_indices(inst, found))
+            ):
+                routes, total = found, sum(costs)
+        how = "min-sum within the makespan"
+        if result.status is Status.OPTIMAL:
+            messages.append(
+                f"makespan proven; total cost {total:.6g} proven least among plans of that "
+                f"makespan ({how})"
+            )
+        else:
+            bound = "" if result.lower_bound is None else f" (bound {result.lower_bound:.6g})"
+            why = "time limit" if result.status is Status.TIME_LIMIT else result.status.value
+            messages.append(
+                f"makespan proven; total cost {total:.6g} not proven least among plans of "
+                f"that makespan{bound}: {why} ({how})"
             )
         return routes
 

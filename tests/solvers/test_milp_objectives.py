@@ -13,6 +13,7 @@ from mrta_opt.errors import SolverError
 from mrta_opt.instance import Instance
 from mrta_opt.models import ThreeIndex, TwoIndex
 from mrta_opt.result import Result, Status
+from mrta_opt.search.subsets import solve_subsets
 from mrta_opt.solution import Solution
 from mrta_opt.solvers import BaseSolver, make, register, unregister
 
@@ -169,3 +170,25 @@ def test_a_bound_that_proves_the_warm_start_skips_the_mip():
     # and the tie-break still puts the near sites on the other robot... or on the far one,
     # whichever is cheaper in total
     assert res.total_cost == pytest.approx(brute_force_plan(inst)[0][1])
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_makespan_tie_break_on_robots_alike_is_the_capped_min_sum(seed):
+    # 16 sites, one far site (150 away: its round trip, 300, is the optimal makespan): the
+    # bound proves the makespan, and the tie-break is the min-sum within it, which the
+    # two-index model proves (the three-index tie-break did not at 12 sites in 60 s)
+    rng = np.random.default_rng(seed)
+    xy = np.round(rng.uniform(0, 100, size=(17, 2)), 1)
+    xy[0], xy[1] = (50, 50), (200, 50)
+    cost = np.floor(np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1)) + 0.5)
+    inst = Instance(cost=cost, coords=xy, n_robots=3, objective="makespan", name="far")
+    value, routes = solve_subsets(inst)  # the DP: least total among plans of least makespan
+    res = make("milp", dp_sites=0).solve(inst, seed=0, time_limit=60)
+    assert res.status is Status.OPTIMAL, res.message
+    assert res.objective_value == pytest.approx(value) == pytest.approx(300.0)
+    assert res.total_cost == pytest.approx(sum(inst.route_costs(routes)))
+    assert "proven least among plans of that makespan (min-sum within the makespan)" in res.message
+    # with service times a budget is no cap on the cost: the three-index tie-break, as before
+    timed = inst.replace(service_times=np.r_[0.0, np.full(16, 1.0)])
+    res = make("milp", dp_sites=0).solve(timed, seed=0, time_limit=2)
+    assert "min-sum within the makespan" not in res.message
