@@ -105,6 +105,10 @@ from .registry import register
 BUDGET_PENALTY = 10.0
 
 
+#: clustering seeds the GA tries for a start when no construction meets the budgets
+CLUSTER_SEEDS = 10
+
+
 @register("ga")
 @dataclass
 class GeneticAlgorithm(BaseSolver):
@@ -221,7 +225,7 @@ class GeneticAlgorithm(BaseSolver):
                 Status.NO_SOLUTION,
                 message=(
                     "budget: the GA found no giant tour that splits into budget-feasible routes "
-                    f"(tried {search.tried} constructions)"
+                    f"(tried {search.tried} constructions, the clustered start among them)"
                 ),
             )
         trace: dict[str, list] = {"best_cost": [], "time_s": []}
@@ -303,7 +307,12 @@ class GeneticAlgorithm(BaseSolver):
             solution,
             Status.TIME_LIMIT if stop == "time limit" else Status.FEASIBLE,
             trace=trace,
-            message=f"stopped by {stop} after {gen} generation(s)",
+            message=(
+                "start: no construction met the budgets; population from the clustered start; "
+                if search.clustered
+                else ""
+            )
+            + f"stopped by {stop} after {gen} generation(s)",
         )
 
     def _tournament(self, pop: list[_Individual], rng: np.random.Generator) -> _Individual:
@@ -393,6 +402,8 @@ class _Search:
         self.plain = plain
         self.smoothness_weight = smoothness_weight
         self.tried = 0
+        #: whether the population started from :meth:`_clustered_start`
+        self.clustered = False
         self.split_s = 0.0  # the longest split so far (ms at 10^4 sites; seconds if quadratic)
         self.phase_end: float | None = None  # seconds into the solve when the generations end
         self.improve = _improver(instance, ctx.expired if ctx.time_limit is not None else None)
@@ -565,7 +576,39 @@ class _Search:
                 continue
             seen.add(_identity(ind))
             pop.append(ind)
+        if not pop and not self.plain:
+            pop = self._clustered_start()
         return sorted(pop, key=_rank)
+
+    def _clustered_start(self) -> list[_Individual]:
+        """Where no construction splits into budget-feasible routes (budgets that bind hard:
+        9 sites x 4 robots at 1-1.3 times the farthest round trip, 300 tried), the start of
+        ``cluster-ls``: K-means clusters with their budget repair, then the local search
+        (:func:`~mrta_opt.search.clustering.descended_start`), with up to
+        :data:`CLUSTER_SEEDS` seeds; the greedy plan last. Its giant tour splits back into
+        those routes at least, so it is evaluated as an offspring is."""
+        from ..search.clustering import descended_start
+        from ..search.construct import greedy_routes
+
+        inst = self.instance
+        stop = self.ctx.expired if self.ctx.time_limit is not None else None
+        for attempt in range(CLUSTER_SEEDS + 1):
+            if self.out_of_time():
+                break
+            if attempt < CLUSTER_SEEDS:
+                routes = descended_start(inst, int(self.rng.integers(2**31)), stop=stop)
+            else:
+                routes = greedy_routes(inst, stop=stop)
+                if sum(map(len, routes)) != inst.n_sites or not (inst.allow_idle or all(routes)):
+                    routes = None
+            self.tried += 1
+            if routes is None:
+                continue
+            ind = self.evaluate(giant_tour(routes))
+            if ind is not None:
+                self.clustered = True
+                return [ind]
+        return []
 
     def _sweep(self) -> np.ndarray:
         inst = self.instance

@@ -134,3 +134,19 @@ def test_default_instance_results_are_pinned():
     res = solve(inst, solver="ga", seed=0, generations=6, stall_generations=None, bound=None)
     assert res.total_cost == 981.0062357166445
     assert res.trace["best_cost"][:3] == [985.6268822247094, 985.6268822247094, 981.0062357166445]
+
+
+def test_budgets_no_construction_meets_start_from_the_clustered_plan():
+    # case 101 of `crosscheck_exact.py --features`: 9 sites x 4 robots of their own speeds,
+    # asymmetric costs, service times, a budget 1-1.3 times the farthest round trip; none of
+    # the 300 constructions splits into routes within it, the clustered start does
+    from helpers import benchmark_script
+
+    from mrta_opt.search.subsets import solve_subsets
+
+    inst, _ = benchmark_script("crosscheck_exact").draw(101, 6, 16, True)
+    optimum, _ = solve_subsets(inst)
+    res = make("ga").solve(inst, seed=0, time_limit=5)
+    assert res.status is Status.FEASIBLE, res.message
+    assert "population from the clustered start" in res.message
+    assert res.objective_value >= optimum * (1 - 1e-9)  # validated, and no better than optimal
