@@ -34,13 +34,16 @@ import numpy as np
 from mrta_opt.instance import Instance
 from mrta_opt.result import Result, Status
 from mrta_opt.solvers import make
+from mrta_opt.solvers.base import missing_capabilities
+from mrta_opt.solvers.registry import factories
 
 KINDS = ("exact", "nint", "asym", "near")
 DP_SITES = 18
 
 
-def draw(seed: int, lo: int, hi: int) -> tuple[Instance, str]:
-    """Case ``seed``: the instance and a short description of what was drawn."""
+def draw(seed: int, lo: int, hi: int, features: bool = False) -> tuple[Instance, str]:
+    """Case ``seed``: the instance and a short description of what was drawn (``features``:
+    with the fleet's and the tasks' options of :func:`draw_features` too)."""
     rng = np.random.default_rng(seed)
     n, m = int(rng.integers(lo, hi + 1)), int(rng.integers(1, 5))
     kind = str(rng.choice(KINDS))
@@ -61,17 +64,64 @@ def draw(seed: int, lo: int, hi: int) -> tuple[Instance, str]:
     if budget_kind != "none":
         lo, hi = (1.0, 1.3) if budget_kind == "tight" else (1.3, 2.5)
         budget = farthest * float(rng.uniform(lo, hi))
+    extra, drawn = draw_features(seed, n, m, cost, budget) if features else ({}, "")
     inst = Instance(
         cost=cost,
         coords=None if kind == "asym" else xy,
         n_robots=m,
-        budgets=budget,
+        budgets=extra.pop("budgets", budget),
         allow_idle=idle,
         objective=objective,
         name=f"case{seed}",
+        **extra,
     )
     what = f"{n:>2} x {m} {kind:<5} {objective:<8} budget {budget_kind:<5}{' idle' if idle else ''}"
-    return inst, what
+    return inst, what + drawn
+
+
+def draw_features(
+    seed: int, n: int, m: int, cost: np.ndarray, budget: float | None
+) -> tuple[dict, str]:
+    """The options of :class:`Instance` beyond costs and one budget, for case ``seed`` (from a
+    generator of their own, so that the rest of the case is drawn as without them): each with
+    its own chance, robot speeds in ``[0.6, 1.5]`` or robot cost matrices (the costs times a
+    factor in ``[1, 1.5]`` per robot and arc), a budget per robot (0.7-1.3 times the drawn
+    one), service times in ``[0, 5]``, two measurement types with sensors per robot (a site
+    needs only what one robot carries) and robot starts at sites."""
+    rng = np.random.default_rng([seed, 1])
+    extra: dict = {}
+    words = []
+    fleet = rng.random()
+    if m > 1 and fleet < 0.3:
+        extra["robot_speeds"] = np.round(rng.uniform(0.6, 1.5, size=m), 2)
+        words.append("speeds")
+    elif m > 1 and fleet < 0.5:
+        factor = rng.uniform(1.0, 1.5, size=(m, n + 1, n + 1))
+        extra["robot_costs"] = cost[None] * factor
+        words.append("robot-costs")
+    if budget is not None and m > 1 and rng.random() < 0.5:
+        extra["budgets"] = [budget * float(f) for f in rng.uniform(0.7, 1.3, size=m)]
+        words.append("budgets/robot")
+    if rng.random() < 0.3:
+        service = np.round(rng.uniform(0.0, 5.0, size=n + 1), 1)
+        service[0] = 0.0
+        extra["service_times"] = service
+        words.append("service")
+    if rng.random() < 0.3:
+        sensors = [frozenset(t for t in "ab" if rng.random() < 0.6) for _ in range(m)]
+        # what a site needs some robot carries (Instance refuses a site nobody can serve)
+        need = [
+            frozenset(t for t in "ab" if rng.random() < 0.3) & sensors[rng.integers(m)]
+            for _ in range(n)
+        ]
+        extra["site_types"] = [frozenset(), *need]
+        extra["robot_sensors"] = sensors
+        words.append("types")
+    if rng.random() < 0.2:
+        starts = rng.choice(np.arange(1, n + 1), size=m, replace=False)
+        extra["robot_starts"] = [int(s) if rng.random() < 0.6 else 0 for s in starts]
+        words.append("starts")
+    return extra, "".join(f" {w}" for w in words)
 
 
 def run(name: str, inst: Instance, limit: float, **options) -> Result | str:
@@ -123,22 +173,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--heuristics", nargs="*", default=[])
     ap.add_argument("--limit", type=float, default=20.0)
     ap.add_argument("--heuristic-limit", type=float, default=2.0)
+    ap.add_argument(
+        "--features", action="store_true",
+        help="draw robot speeds or costs, budgets per robot, service times, task types, starts",
+    )  # fmt: skip
     args = ap.parse_args(argv)
 
     bad = 0
     for seed in range(args.first, args.first + args.cases):
-        inst, what = draw(seed, *args.sites)
+        inst, what = draw(seed, *args.sites, args.features)
         runs = [(b, "milp", args.limit, {"backend": b, "dp_sites": 0}) for b in args.backends]
         if inst.n_sites <= DP_SITES:
             runs.insert(0, ("dp", "milp", args.limit, {"dp_sites": DP_SITES}))
-        runs += [(h, h, args.heuristic_limit, {}) for h in args.heuristics]
+        # a heuristic that does not support what the case has is left out of it
+        runs += [
+            (h, h, args.heuristic_limit, {})
+            for h in args.heuristics
+            if not missing_capabilities(factories()[h], inst)
+        ]
         results: dict[str, Result | str] = {}
         cells = []
         for key, name, limit, options in runs:
             t = time.perf_counter()
             results[key] = r = run(name, inst, limit, **options)
-            status = "error" if isinstance(r, str) else r.status.value
-            cells.append(f"{key} {status} {time.perf_counter() - t:.1f}s")
+            if isinstance(r, str):
+                cells.append(f"{key} error {time.perf_counter() - t:.1f}s")
+            else:  # the solver's clock; loading code (compiling, once) is outside it
+                load = f" +{r.load_s:.0f}s load" if r.load_s and r.load_s >= 1 else ""
+                cells.append(f"{key} {r.status.value} {r.runtime_s:.1f}s{load}")
         wrong = verdict(results, {"dp", *args.backends})
         bad += bool(wrong)
         print(f"case {seed:>4}  {what}  {'WRONG' if wrong else 'agree'}  " + ", ".join(cells))
