@@ -120,6 +120,10 @@ def draw_features(
     if rng.random() < 0.2:
         starts = rng.choice(np.arange(1, n + 1), size=m, replace=False)
         extra["robot_starts"] = [int(s) if rng.random() < 0.6 else 0 for s in starts]
+        if "site_types" in extra:  # a robot's start site is its own: it must be able to serve it
+            for k, s in enumerate(extra["robot_starts"]):
+                if s:
+                    extra["site_types"][s] &= extra["robot_sensors"][k]
         words.append("starts")
     return extra, "".join(f" {w}" for w in words)
 

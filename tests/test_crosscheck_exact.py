@@ -3,6 +3,7 @@ real run of it agrees."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from helpers import benchmark_script
 
@@ -74,3 +75,19 @@ def test_small_real_run_agrees(capsys):
     out = capsys.readouterr().out
     assert "2 cases, 0 wrong" in out and out.count("agree") == 2
     assert out.count("optimal") == 4
+
+
+def test_feature_draws_are_valid_instances_and_leave_the_rest_as_drawn():
+    words = ("speeds", "robot-costs", "budgets/robot", "service", "types", "starts")
+    seen = set()
+    for seed in range(120):
+        inst, what = CX.draw(seed, 6, 16, features=True)  # Instance checks each one
+        plain, plain_what = CX.draw(seed, 6, 16)
+        assert what.startswith(plain_what)
+        assert inst.n_sites == plain.n_sites and inst.objective == plain.objective
+        assert np.array_equal(inst.base_cost, plain.cost)  # the drawn costs, before robots'
+        seen |= {w for w in words if f" {w}" in what[len(plain_what) :]}
+        if "types" in what:
+            # every site's needs are one robot's sensors or fewer: someone can serve it
+            assert inst.allowed is None or inst.allowed[:, inst.sites].any(axis=0).all()
+    assert seen == set(words)
