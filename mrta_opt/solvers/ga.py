@@ -23,6 +23,9 @@ Population
     by polar angle around the depot from a random start angle (when there are coordinates),
     randomised nearest-neighbour tours, random permutations, and randomised cheapest
     budget-feasible insertion (for budgets that bind hard); each is improved like an offspring.
+    Where none of ``10 * population_size`` splits into routes within the budgets, the memetic
+    GA starts from one plan: ``cluster-ls``'s clustered start with its budget repair
+    (:meth:`_Search._clustered_start`).
 Generation
     ``elite`` best chromosomes survive; the rest of the next population are offspring: two
     parents by tournament selection (``tournament_size``), order crossover (OX), a mutation
