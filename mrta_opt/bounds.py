@@ -83,7 +83,12 @@ def min_sum_relaxation(instance: Instance) -> Instance:
     types, with the min-sum objective: every plan of ``instance`` is a plan of it and costs at
     least as much in total, so any lower bound on it bounds ``instance``'s total cost."""
     inst = instance
-    if inst.robot_specific or inst.has_task_types or inst.objective is not Objective.SUM:
+    if (
+        inst.robot_specific
+        or inst.has_task_types
+        or inst.robot_starts is not None  # one robot's start: no task type, no second matrix
+        or inst.objective is not Objective.SUM
+    ):
         inst = inst.replace(
             cost=inst.cost_classes.min(axis=0),  # started robots: their depot rows included
             robot_costs=None,

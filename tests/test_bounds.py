@@ -262,3 +262,21 @@ def test_depot_anywhere_in_the_matrix():
     order = np.r_[1:31, 0, 31:61]  # the same sites in the same order, the depot at index 30
     moved = Instance(cost=inst.cost[np.ix_(order, order)], depot=30, n_robots=3)
     assert held_karp_bound(moved) == pytest.approx(held_karp_bound(inst), rel=1e-12)
+
+
+@pytest.mark.parametrize("n_robots", [1, 2])
+def test_robot_starts_bound_below_the_optimum(n_robots):
+    # one robot away from the depot has no start task type and no matrix of its own: the
+    # relaxation must still drop its start, or the symmetric copy gets its depot row back
+    # (lower_bound raised "two_index needs a symmetric cost matrix")
+    from mrta_opt.search.subsets import solve_subsets
+
+    rng = np.random.default_rng(29)
+    xy = rng.uniform(0, 100, size=(10, 2))
+    cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+    starts = [5] if n_robots == 1 else [5, 0]
+    inst = Instance(cost=cost, coords=xy, n_robots=n_robots, robot_starts=starts)
+    optimum, routes = solve_subsets(inst)
+    assert routes is not None
+    assert 0 < lower_bound(inst, time_limit=2) <= optimum * (1 + 1e-9)
+    assert 0 < lp_bound(inst, time_limit=2) <= optimum * (1 + 1e-9)
