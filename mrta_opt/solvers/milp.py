@@ -1046,20 +1046,25 @@ class MilpSolver(BaseSolver):
         if rooted:
             root = self._root_cuts(form, hint, ctx)
             self._check_bound(root, best, "root LP")
-            bound = max(bound, root)
+            if root > bound:
+                bound, source = root, "root LP"
+
             proof = fleet_budget_proof(instance, bound)
             if proof:
                 return Result(None, Status.INFEASIBLE, message=proof)
             ctx.report(bound=bound, stage="root cuts")
             if not makespan and math.isfinite(best) and self._root_duals is not None:
-                bound = max(bound, self._fix_by_duals(form, hint, best, ctx))
+                fixed = self._fix_by_duals(form, hint, best, ctx)
+                if fixed > bound:
+                    bound, source = fixed, "root LP"
 
         state = {"best": best, "total": total, "routes": incumbent, "bound": bound}
         # building the backend's model is not interruptible: start only if it fits the time
         build = self._build_estimate(form)
-        # a makespan bound that proves the warm start optimal already needs no MIP (the
-        # farthest round trip often does: eil51 with 7 robots)
-        settled = makespan and self._proves(best, bound)
+        # a bound that proves the warm start optimal already needs no MIP: for the makespan
+        # the farthest round trip often does (eil51 with 7 robots), for the total Held-Karp's
+        # can (16 sites x 4 robots, budgets per robot: the three-index MIP ran its 10 s)
+        settled = self._proves(best, bound)
         timed_out = not settled and ctx.time_left() < 1.5 * build + 0.1
         if timed_out and ctx.time_left() > 0.05:
             messages.append(

@@ -187,7 +187,9 @@ def test_scip_restarts_only_where_our_root_did_not_run(monkeypatch):
     monkeypatch.setattr(milp, "_backend", spy)
     inst = uniform(22, seed=1, n_robots=3)
     for root_cuts in (50, 0):
-        res = make("milp", backend="scip", root_cuts=root_cuts).solve(inst, seed=0, time_limit=60)
+        # a greedy warm start: the root does not prove it optimal, so the MIP runs after it
+        solver = make("milp", backend="scip", root_cuts=root_cuts, warm_start="greedy")
+        res = solver.solve(inst, seed=0, time_limit=60)
         assert res.status is Status.OPTIMAL
     rooted, plain = (b.parameters(10.0).gscip.int_params for b in built)
     assert rooted["presolving/maxrestarts"] == 0

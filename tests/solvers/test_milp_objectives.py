@@ -192,3 +192,17 @@ def test_makespan_tie_break_on_robots_alike_is_the_capped_min_sum(seed):
     timed = inst.replace(service_times=np.r_[0.0, np.full(16, 1.0)])
     res = make("milp", dp_sites=0).solve(timed, seed=0, time_limit=2)
     assert "min-sum within the makespan" not in res.message
+
+
+def test_a_held_karp_bound_that_proves_the_warm_start_skips_the_mip():
+    # case 179 of `crosscheck_exact.py --features`: 16 sites x 4 robots, budgets per robot
+    # (three-index), idle robots; Held-Karp's bound is within 1e-9 of the warm start, which
+    # proves it, and the MIP, whose own bound lagged, ran its whole time limit before
+    from helpers import benchmark_script
+
+    inst, _ = benchmark_script("crosscheck_exact").draw(179, 6, 16, True)
+    optimum, _ = solve_subsets(inst)
+    res = make("milp", dp_sites=0).solve(inst, seed=0, time_limit=30)
+    assert res.status is Status.OPTIMAL
+    assert "the Held-Karp bound proves the warm start optimal" in res.message
+    assert res.objective_value == pytest.approx(optimum, rel=1e-6)

@@ -97,7 +97,11 @@ def _wrong_cuts(self, x):
 def test_invalid_cut_with_a_solution_in_hand_raises(monkeypatch, backend):
     """A wrong cut excludes the validated warm start: the solver must raise, never turn the
     contradiction into 'infeasible' or into a proof that the warm start is optimal."""
+    from mrta_opt.solvers import milp
+
     inst = uniform(20, 1, n_robots=1)
+    # Held-Karp proves this tour's warm start optimal, and then no MIP runs: bound it by 0
+    monkeypatch.setattr(milp, "held_karp_bound", lambda *a, **k: 0.0)
     monkeypatch.setattr(TwoIndex, "lazy_cuts", _wrong_cuts)
     with pytest.raises(InternalError, match="validated solution"):
         make("milp", dp_sites=0, backend=backend, root_cuts=0).solve(inst, seed=0, time_limit=20)
@@ -108,6 +112,7 @@ def test_infeasible_verdict_with_a_solution_in_hand_raises(monkeypatch):
     from mrta_opt.solvers import milp
 
     inst = uniform(20, 1, n_robots=1)
+    monkeypatch.setattr(milp, "held_karp_bound", lambda *a, **k: 0.0)  # as above
     monkeypatch.setattr(milp.MilpSolver, "_valid", lambda self, rows: rows)  # let it through
     monkeypatch.setattr(TwoIndex, "lazy_cuts", _wrong_cuts)
     with pytest.raises(InternalError, match="infeasible"):
