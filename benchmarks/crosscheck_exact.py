@@ -8,11 +8,15 @@ Protocol
       times an asymmetric factor in ``[1, 1.4]`` (no coordinates), or Euclidean with three
       sites within 0.3 of the depot; the makespan in one case of five, else the total; idle
       robots allowed in three of ten; a budget of none, ``tight`` (1-1.3 times the farthest
-      round trip, often infeasible) or ``mid`` (1.3-2.5 times it).
+      round trip, often infeasible) or ``mid`` (1.3-2.5 times it). With ``--features``, also
+      robot speeds or robot cost matrices, budgets per robot, service times, measurement
+      types and robot starts (:func:`draw_features`; the rest of a case is drawn as without).
     * Solvers: ``milp`` with ``dp_sites=0`` on each backend (``--backends``), the subset DP
       (``milp`` with ``dp_sites=18``) up to 18 sites, and the heuristics of ``--heuristics``,
       each with ``seed=0`` and its time limit (``--limit``, default 20 s for the exact ones,
-      ``--heuristic-limit``, default 2 s).
+      ``--heuristic-limit``, default 2 s); a heuristic that does not support what a case has
+      is left out of it. Times printed are each solver's clock (loading code, once per
+      process, is outside it and shown apart).
     * A case is **wrong** if two proven optima differ (relative 1e-6), a solver says
       infeasible where another has a solution, a lower bound exceeds a proven optimum or a
       found value, or a solution beats a proven optimum. Each case prints one line; the exit
@@ -21,6 +25,8 @@ Protocol
     python benchmarks/crosscheck_exact.py --cases 60 --first 100 --sites 14 19
     python benchmarks/crosscheck_exact.py --cases 40 --first 500 --sites 20 36 \\
         --heuristics cluster-ls ga greedy
+    python benchmarks/crosscheck_exact.py --features --cases 80 --first 100 --sites 6 16 \\
+        --limit 10 --heuristics cluster-ls ga greedy
 """
 
 from __future__ import annotations
