@@ -1336,7 +1336,9 @@ class MilpSolver(BaseSolver):
         from ..solution import problems
 
         total = sum(inst.route_costs(routes))
-        result = self._solve_with(capped, ctx, start=routes)
+        # the same clock, but quiet: its values are totals, the solve's progress is makespans
+        quiet = Context(seed=ctx.seed, time_limit=ctx.time_limit, start=ctx.start)
+        result = self._solve_with(capped, quiet, start=routes)
         self._instance = inst
         if result.status is Status.INFEASIBLE:
             raise InternalError(

@@ -183,9 +183,13 @@ def test_makespan_tie_break_on_robots_alike_is_the_capped_min_sum(seed):
     cost = np.floor(np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1)) + 0.5)
     inst = Instance(cost=cost, coords=xy, n_robots=3, objective="makespan", name="far")
     value, routes = solve_subsets(inst)  # the DP: least total among plans of least makespan
-    res = make("milp", dp_sites=0).solve(inst, seed=0, time_limit=60)
+    events: list[dict] = []
+    res = make("milp", dp_sites=0).solve(inst, seed=0, time_limit=60, progress=events.append)
     assert res.status is Status.OPTIMAL, res.message
     assert res.objective_value == pytest.approx(value) == pytest.approx(300.0)
+    # the progress is of makespans only: the tie-break's totals (about 700) are not reported
+    reported = [e["best_cost"] for e in events if e.get("best_cost") is not None]
+    assert reported and max(reported) < 0.6 * res.total_cost
     assert res.total_cost == pytest.approx(sum(inst.route_costs(routes)))
     assert "proven least among plans of that makespan (min-sum within the makespan)" in res.message
     # with service times a budget is no cap on the cost: the three-index tie-break, as before
