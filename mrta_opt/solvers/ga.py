@@ -108,8 +108,8 @@ from .registry import register
 BUDGET_PENALTY = 10.0
 
 
-#: clustering seeds the GA tries for a start when no construction meets the budgets
-CLUSTER_SEEDS = 10
+#: seeds of ``cluster-ls``'s start the GA tries when no construction meets the budgets
+CLUSTER_SEEDS = 5
 
 
 @register("ga")
@@ -586,24 +586,18 @@ class _Search:
     def _clustered_start(self) -> list[_Individual]:
         """Where no construction splits into budget-feasible routes (budgets that bind hard:
         9 sites x 4 robots at 1-1.3 times the farthest round trip, 300 tried), the start of
-        ``cluster-ls``: K-means clusters with their budget repair, then the local search
-        (:func:`~mrta_opt.search.clustering.descended_start`), with up to
-        :data:`CLUSTER_SEEDS` seeds; the greedy plan last. Its giant tour splits back into
-        those routes at least, so it is evaluated as an offspring is."""
-        from ..search.clustering import descended_start
-        from ..search.construct import greedy_routes
+        ``cluster-ls`` (:meth:`~mrta_opt.solvers.cluster_ls.ClusterLS.start`: K-means clusters
+        routed by 2-opt with the paper's budget repair, four clustering seeds, then the greedy
+        plan), from up to :data:`CLUSTER_SEEDS` seeds. Its giant tour splits back into those
+        routes at least, so it is evaluated as an offspring is."""
+        from .cluster_ls import ClusterLS
 
-        inst = self.instance
         stop = self.ctx.expired if self.ctx.time_limit is not None else None
-        for attempt in range(CLUSTER_SEEDS + 1):
+        start = ClusterLS().start
+        for _ in range(CLUSTER_SEEDS):
             if self.out_of_time():
                 break
-            if attempt < CLUSTER_SEEDS:
-                routes = descended_start(inst, int(self.rng.integers(2**31)), stop=stop)
-            else:
-                routes = greedy_routes(inst, stop=stop)
-                if sum(map(len, routes)) != inst.n_sites or not (inst.allow_idle or all(routes)):
-                    routes = None
+            routes, _ = start(self.instance, int(self.rng.integers(2**31)), stop=stop)
             self.tried += 1
             if routes is None:
                 continue

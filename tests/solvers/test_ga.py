@@ -146,7 +146,8 @@ def test_budgets_no_construction_meets_start_from_the_clustered_plan():
 
     inst, _ = benchmark_script("crosscheck_exact").draw(101, 6, 16, True)
     optimum, _ = solve_subsets(inst)
-    res = make("ga").solve(inst, seed=0, time_limit=5)
-    assert res.status is Status.FEASIBLE, res.message
-    assert "population from the clustered start" in res.message
-    assert res.objective_value >= optimum * (1 - 1e-9)  # validated, and no better than optimal
+    for seed in (0, 2):
+        res = make("ga").solve(inst, seed=seed, time_limit=5)
+        assert res.status is Status.FEASIBLE, res.message
+        assert "population from the clustered start" in res.message
+        assert res.objective_value >= optimum * (1 - 1e-9)  # validated, no better than optimal
