@@ -124,7 +124,8 @@ def draw_features(
         extra["robot_sensors"] = sensors
         words.append("types")
     if rng.random() < 0.2:
-        starts = rng.choice(np.arange(1, n + 1), size=m, replace=False)
+        starts = rng.choice(np.arange(1, n + 1), size=min(m, n), replace=False)
+        starts = np.r_[starts, np.zeros(m - len(starts), dtype=int)]  # more robots than sites
         extra["robot_starts"] = [int(s) if rng.random() < 0.6 else 0 for s in starts]
         if "site_types" in extra:  # a robot's start site is its own: it must be able to serve it
             for k, s in enumerate(extra["robot_starts"]):
