@@ -3,14 +3,15 @@ random instances, and the heuristics against what they prove.
 
 Protocol
     * Case ``s`` draws from ``numpy.random.default_rng(s)``: ``--sites LO HI`` sites (default
-      14-35) and 1-4 robots; coordinates on a 0.1 grid in ``[0, 100]^2``, depot a random
-      point; costs of one kind: unrounded Euclidean, TSPLIB ``nint`` (not metric), Euclidean
-      times an asymmetric factor in ``[1, 1.4]`` (no coordinates), or Euclidean with three
-      sites within 0.3 of the depot; the makespan in one case of five, else the total; idle
-      robots allowed in three of ten; a budget of none, ``tight`` (1-1.3 times the farthest
-      round trip, often infeasible) or ``mid`` (1.3-2.5 times it). With ``--features``, also
-      robot speeds or robot cost matrices, budgets per robot, service times, measurement
-      types and robot starts (:func:`draw_features`; the rest of a case is drawn as without).
+      14-35) and ``--robots LO HI`` robots (default 1-4); coordinates on a 0.1 grid in
+      ``[0, 100]^2``, depot a random point; costs of one kind: unrounded Euclidean, TSPLIB
+      ``nint`` (not metric), Euclidean times an asymmetric factor in ``[1, 1.4]`` (no
+      coordinates), or Euclidean with three sites within 0.3 of the depot; the makespan in one
+      case of five, else the total; idle robots allowed in three of ten; a budget of none,
+      ``tight`` (1-1.3 times the farthest round trip, often infeasible) or ``mid`` (1.3-2.5
+      times it). With ``--features``, also robot speeds or robot cost matrices, budgets per
+      robot, service times, measurement types and robot starts (:func:`draw_features`; the
+      rest of a case is drawn as without).
     * Solvers: ``milp`` with ``dp_sites=0`` on each backend (``--backends``), the subset DP
       (``milp`` with ``dp_sites=18``) up to 18 sites, and the heuristics of ``--heuristics``,
       each with ``seed=0`` and its time limit (``--limit``, default 20 s for the exact ones,
@@ -27,6 +28,8 @@ Protocol
         --heuristics cluster-ls ga greedy
     python benchmarks/crosscheck_exact.py --features --cases 80 --first 100 --sites 6 16 \\
         --limit 10 --heuristics cluster-ls ga greedy
+    python benchmarks/crosscheck_exact.py --features --cases 100 --sites 1 5 --robots 1 6 \\
+        --limit 10 --heuristics cluster-ls ga greedy cluster-2opt
 """
 
 from __future__ import annotations
@@ -47,15 +50,17 @@ KINDS = ("exact", "nint", "asym", "near")
 DP_SITES = 18
 
 
-def draw(seed: int, lo: int, hi: int, features: bool = False) -> tuple[Instance, str]:
+def draw(
+    seed: int, lo: int, hi: int, features: bool = False, robots: tuple[int, int] = (1, 4)
+) -> tuple[Instance, str]:
     """Case ``seed``: the instance and a short description of what was drawn (``features``:
     with the fleet's and the tasks' options of :func:`draw_features` too)."""
     rng = np.random.default_rng(seed)
-    n, m = int(rng.integers(lo, hi + 1)), int(rng.integers(1, 5))
+    n, m = int(rng.integers(lo, hi + 1)), int(rng.integers(robots[0], robots[1] + 1))
     kind = str(rng.choice(KINDS))
     xy = np.round(rng.uniform(0, 100, size=(n + 1, 2)), 1)
     if kind == "near":
-        xy[1:4] = xy[0] + rng.uniform(-0.3, 0.3, size=(3, 2))
+        xy[1:4] = xy[0] + rng.uniform(-0.3, 0.3, size=(min(3, n), 2))
     cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
     if kind == "nint":
         cost = np.floor(cost + 0.5)
@@ -180,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--first", type=int, default=0, help="seed of the first case")
     ap.add_argument("--sites", type=int, nargs=2, default=[14, 35], metavar=("LO", "HI"))
+    ap.add_argument("--robots", type=int, nargs=2, default=[1, 4], metavar=("LO", "HI"))
     ap.add_argument("--backends", nargs="+", default=["scip", "cbc", "highs"])
     ap.add_argument("--heuristics", nargs="*", default=[])
     ap.add_argument("--limit", type=float, default=20.0)
@@ -192,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
 
     bad = 0
     for seed in range(args.first, args.first + args.cases):
-        inst, what = draw(seed, *args.sites, args.features)
+        inst, what = draw(seed, *args.sites, args.features, tuple(args.robots))
         runs = [(b, "milp", args.limit, {"backend": b, "dp_sites": 0}) for b in args.backends]
         if inst.n_sites <= DP_SITES:
             runs.insert(0, ("dp", "milp", args.limit, {"dp_sites": DP_SITES}))
