@@ -27,7 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..instance import Instance
-from .construct import assign_to_budgets, fill_idle_robots, repair_budgets, route_through_depot
+from .construct import (
+    assign_to_budgets,
+    fill_idle_robots,
+    greedy_routes,
+    repair_budgets,
+    route_through_depot,
+)
 from .two_opt import nearest_neighbour_tour
 
 _ITERATION = re.compile(r"^Iteration (\d+), inertia ([-+0-9.eE]+)\.$", re.MULTILINE)
@@ -311,6 +317,55 @@ def _assign_by_cost(
         k = int(group[i])
         out.append((k, list(tours[int(instance.robot_class[k])][j]) if j < n_clusters else []))
     return out
+
+
+#: further clustering seeds :func:`paper_start` tries when the paper's budget repair is stuck
+START_RETRIES = 3
+#: :func:`paper_start`'s default: clusters larger than this skip the paper's 2-opt
+BIG_CLUSTER = 300
+
+
+def paper_start(
+    instance: Instance,
+    seed: int,
+    *,
+    big_cluster: int | None = BIG_CLUSTER,
+    stop: Callable[[], bool] | None = None,
+) -> tuple[list[list[int]] | None, str]:
+    """The paper's solution as a start: K-means clusters routed by nearest neighbour + 2-opt
+    (:func:`clustered_routes`), with its budget repair (per sensor-compatible fleet and in
+    each robot's own costs, as ``cluster-2opt`` does). If the repair is stuck, the clustering
+    with the next seeds (up to :data:`START_RETRIES`), then the nearest-task greedy. Returns
+    ``(routes, message)``; routes ``None`` if all of them fail, or if ``stop()`` (a clock)
+    turns true before one works (the 2-opt then stops early too). ``cluster-ls`` starts
+    from it, and ``ga`` where none of its constructions meets the budgets."""
+    first = ""
+    for attempt in range(START_RETRIES + 1):
+        if attempt and stop is not None and stop():
+            return None, f"time limit: reached while building a start ({first})"
+        routes, _ = clustered_routes(instance, seed + attempt, big_cluster=big_cluster, stop=stop)
+        routes, message = repair_budgets(instance, routes, stop=stop)
+        if routes is not None:
+            routes, message = fill_idle_robots(instance, routes, message)
+        if routes is not None:
+            if attempt:
+                message = "; ".join(
+                    m
+                    for m in (
+                        f"start: the paper's clustering failed ({first}); "
+                        f"clustered with seed {seed + attempt}",
+                        message,
+                    )
+                    if m
+                )
+            return routes, message
+        first = first or message
+    if stop is not None and stop():
+        return None, f"time limit: reached while building a start ({first})"
+    routes = greedy_routes(instance, stop=stop)
+    if sum(map(len, routes)) == instance.n_sites and (instance.allow_idle or all(routes)):
+        return routes, f"start: the paper's clustering failed ({first}); greedy start"
+    return None, first
 
 
 def descended_start(

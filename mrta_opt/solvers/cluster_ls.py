@@ -73,8 +73,7 @@ import numpy as np
 from ..instance import Instance
 from ..objective import ROBOT_COSTS, TASK_TYPES, Objective
 from ..result import Result, Status
-from ..search.clustering import clustered_routes, load_kmeans
-from ..search.construct import fill_idle_robots, greedy_routes, repair_budgets
+from ..search.clustering import BIG_CLUSTER, load_kmeans, paper_start
 from ..search.local_search import LocalSearch, load_kernels
 from ..search.tsp import MERGE_SITES, load_merge, polish, worth_polishing
 from ..search.tsp import load_kernel as load_lk
@@ -88,8 +87,6 @@ from .registry import register
 _CHUNK = 50
 #: share of a time limit kept for the final crossing repair
 _RESERVE = 0.03
-#: further clustering seeds tried when the paper's budget repair is stuck
-_RETRIES = 3
 
 
 @register("cluster-ls")
@@ -136,7 +133,7 @@ class ClusterLS(BaseSolver):
     temperature: float = 0.3
     restart: int | None = 200
     uncross: bool = True
-    big_cluster: int = 300
+    big_cluster: int = BIG_CLUSTER
     lk_share: float = 0.5
     lk_kicks: int = 3
     merge_runs: int = 4
@@ -280,45 +277,10 @@ class ClusterLS(BaseSolver):
     def start(
         self, instance: Instance, seed: int, *, stop: Callable[[], bool] | None = None
     ) -> tuple[list[list[int]] | None, str]:
-        """The paper's solution: K-means clusters routed by nearest neighbour + 2-opt, with its
-        budget repair (per sensor-compatible fleet and in each robot's own costs, as
-        ``cluster-2opt`` does). If the repair is stuck, the clustering with the next seeds (up
-        to ``_RETRIES``), then the nearest-task greedy. Returns ``(routes, message)``; routes
-        ``None`` if all of them fail, or if ``stop()`` (a clock) turns true before one works
-        (the 2-opt then stops early too)."""
-        first = ""
-        for attempt in range(_RETRIES + 1):
-            if attempt and stop is not None and stop():
-                return None, f"time limit: reached while building a start ({first})"
-            routes, message = self._paper_start(instance, seed + attempt, stop=stop)
-            if routes is not None:
-                if attempt:
-                    message = "; ".join(
-                        m
-                        for m in (
-                            f"start: the paper's clustering failed ({first}); "
-                            f"clustered with seed {seed + attempt}",
-                            message,
-                        )
-                        if m
-                    )
-                return routes, message
-            first = first or message
-        if stop is not None and stop():
-            return None, f"time limit: reached while building a start ({first})"
-        routes = greedy_routes(instance, stop=stop)
-        if sum(map(len, routes)) == instance.n_sites and (instance.allow_idle or all(routes)):
-            return routes, f"start: the paper's clustering failed ({first}); greedy start"
-        return None, first
-
-    def _paper_start(
-        self, instance: Instance, seed: int, stop: Callable[[], bool] | None = None
-    ) -> tuple[list[list[int]] | None, str]:
-        routes, _ = clustered_routes(instance, seed, big_cluster=self.big_cluster, stop=stop)
-        routes, message = repair_budgets(instance, routes, stop=stop)
-        if routes is None:
-            return None, message
-        return fill_idle_robots(instance, routes, message)
+        """The paper's solution with its budget repair and retries
+        (:func:`~mrta_opt.search.clustering.paper_start`), clusters over ``big_cluster`` sites
+        without the 2-opt. Returns ``(routes, message)``; routes ``None`` if it fails."""
+        return paper_start(instance, seed, big_cluster=self.big_cluster, stop=stop)
 
     def _uncross(
         self,

@@ -586,18 +586,17 @@ class _Search:
     def _clustered_start(self) -> list[_Individual]:
         """Where no construction splits into budget-feasible routes (budgets that bind hard:
         9 sites x 4 robots at 1-1.3 times the farthest round trip, 300 tried), the start of
-        ``cluster-ls`` (:meth:`~mrta_opt.solvers.cluster_ls.ClusterLS.start`: K-means clusters
+        ``cluster-ls`` (:func:`~mrta_opt.search.clustering.paper_start`: K-means clusters
         routed by 2-opt with the paper's budget repair, four clustering seeds, then the greedy
         plan), from up to :data:`CLUSTER_SEEDS` seeds. Its giant tour splits back into those
         routes at least, so it is evaluated as an offspring is."""
-        from .cluster_ls import ClusterLS
+        from ..search.clustering import paper_start
 
         stop = self.ctx.expired if self.ctx.time_limit is not None else None
-        start = ClusterLS().start
         for _ in range(CLUSTER_SEEDS):
             if self.out_of_time():
                 break
-            routes, _ = start(self.instance, int(self.rng.integers(2**31)), stop=stop)
+            routes, _ = paper_start(self.instance, int(self.rng.integers(2**31)), stop=stop)
             self.tried += 1
             if routes is None:
                 continue
