@@ -91,3 +91,14 @@ def test_feature_draws_are_valid_instances_and_leave_the_rest_as_drawn():
             # every site's needs are one robot's sensors or fewer: someone can serve it
             assert inst.allowed is None or inst.allowed[:, inst.sites].any(axis=0).all()
     assert seen == set(words)
+
+
+def test_tiny_feature_run_agrees(capsys):
+    # 1-4 sites x 3-6 robots, every instance option drawn: more robots than sites, idle or
+    # not, starts, types; the DP, SCIP, CBC and HiGHS agree, in a few seconds
+    argv = ["--features", "--cases", "40", "--sites", "1", "4", "--robots", "3", "6"]
+    assert CX.main([*argv, "--limit", "10", "--heuristics", "greedy", "cluster-2opt"]) == 0
+    out = capsys.readouterr().out
+    assert "40 cases, 0 wrong" in out
+    assert out.count("dp optimal") >= 10 and out.count("dp infeasible") >= 5
+    assert " idle " in out and "starts" in out and "types" in out
