@@ -135,7 +135,8 @@ class Result:
             )
             for k, (route, cost) in enumerate(zip(routes, mt.route_costs, strict=True)):
                 head = " ".join(map(str, route[:12])) + (" ..." if len(route) > 12 else "")
-                lines.append(f"  robot {k}: {len(route)} sites, cost {cost:.6g}: {head}")
+                sites = f"{len(route)} site{'' if len(route) == 1 else 's'}"
+                lines.append(f"  robot {k}: {sites}, cost {cost:.6g}: {head}")
         if self.message:
             lines.append(self.message)
         return "\n".join(lines)

@@ -94,3 +94,13 @@ def test_service_time_counts_against_budget_not_cost():
     assert inst.route_length([1, 2]) == pytest.approx(14)
     with pytest.raises(ValidationError, match="over its budget"):
         validate(inst, sol)
+
+
+def test_summary_counts_sites_in_words():
+    from mrta_opt import solve
+
+    inst = euclidean([[0, 0], [1, 0], [5, 5], [5, 6]], n_robots=2)
+    res = solve(inst, "milp", seed=0)
+    text = res.summary(inst)
+    assert "robot 0: 1 site, cost" in text or "robot 1: 1 site, cost" in text
+    assert "2 sites, cost" in text and "1 sites" not in text
