@@ -759,8 +759,28 @@ def _capped_sum(instance: Instance, cap: float) -> Instance | None:
     if instance.service_times.any():
         return None
     budgets = np.minimum(instance.budgets, cap)
-    capped = instance.with_objective(Objective.SUM).replace(budgets=budgets)
+    capped = instance.replace(objective=Objective.SUM, budgets=budgets)
     return capped if _fits_two_index(capped) else None
+
+
+def _within_makespan(instance: Instance, routes: list[list[int]], value: float) -> bool:
+    """Whether a tie-break's ``routes`` keep every route within the makespan ``value`` and
+    pass the validator."""
+    from ..solution import problems
+
+    costs = instance.route_costs(routes)
+    if max(costs, default=0.0) > value + 1e-9 * max(1.0, abs(value)):
+        return False
+    return not problems(instance, Solution.from_indices(instance, routes))
+
+
+def _tie_break_note(total: float, proven: bool, bound: float, why: str, how: str = "") -> str:
+    """The message of the makespan's tie-break: whether ``total`` is proven least."""
+    head = f"makespan proven; total cost {total:.6g}"
+    if proven:
+        return f"{head} proven least among plans of that makespan{how}"
+    said = "" if not math.isfinite(bound) else f" (bound {bound:.6g})"
+    return f"{head} not proven least among plans of that makespan{said}: {why}{how}"
 
 
 def _needs(instance: Instance) -> str:
@@ -1048,7 +1068,6 @@ class MilpSolver(BaseSolver):
             self._check_bound(root, best, "root LP")
             if root > bound:
                 bound, source = root, "root LP"
-
             proof = fleet_budget_proof(instance, bound)
             if proof:
                 return Result(None, Status.INFEASIBLE, message=proof)
@@ -1276,8 +1295,6 @@ class MilpSolver(BaseSolver):
         optimum ``value`` (``z <= value``), minimise the total cost. Returns the routes to
         report (``routes`` unless a cheaper plan of the same makespan was found) and says in
         ``messages`` whether their total is proven least among the plans of that makespan."""
-        from ..solution import problems
-
         inst = self._instance
         total = sum(inst.route_costs(routes))
         if ctx.time_left() < 0.2:
@@ -1306,24 +1323,13 @@ class MilpSolver(BaseSolver):
         proven = out.kind == "optimal"
         if out.x is not None:
             found = form.routes(np.rint(out.x))
-            costs = inst.route_costs(found)
-            same = max(costs, default=0.0) <= value + 1e-9 * max(1.0, abs(value))
-            if same and not problems(inst, Solution.from_indices(inst, found)):
-                if sum(costs) < total:
-                    routes, total = found, sum(costs)
+            if _within_makespan(inst, found, value):
+                if sum(inst.route_costs(found)) < total:
+                    routes, total = found, sum(inst.route_costs(found))
             else:  # outside the backend's tolerances: keep what was proven
                 proven = False
-        if proven:
-            messages.append(
-                f"makespan proven; total cost {total:.6g} proven least among plans of that makespan"
-            )
-        else:
-            bound = "" if not math.isfinite(out.bound) else f" (bound {out.bound:.6g})"
-            why = "time limit" if out.kind == "limit" else "the backend's plan broke tolerances"
-            messages.append(
-                f"makespan proven; total cost {total:.6g} not proven least among plans of "
-                f"that makespan{bound}: {why}"
-            )
+        why = "time limit" if out.kind == "limit" else "the backend's plan broke tolerances"
+        messages.append(_tie_break_note(total, proven, out.bound, why))
         return routes
 
     def _tie_break_as_sum(
@@ -1333,8 +1339,6 @@ class MilpSolver(BaseSolver):
         budget holds every route within the makespan (:func:`_capped_sum`), solved from
         ``routes`` by this solver's min-sum path (the subset DP or the two-index model). The
         three-index tie-break did not prove 12 sites x 4 robots in 60 s (a bound 28% short)."""
-        from ..solution import problems
-
         total = sum(inst.route_costs(routes))
         # the same clock, but quiet: its values are totals, the solve's progress is makespans
         quiet = Context(seed=ctx.seed, time_limit=ctx.time_limit, start=ctx.start)
@@ -1347,27 +1351,15 @@ class MilpSolver(BaseSolver):
             )
         if result.solution is not None:
             found = result.solution.index_routes(capped)
-            costs = inst.route_costs(found)
-            same = max(costs, default=0.0) <= value + 1e-9 * max(1.0, abs(value))
-            if (
-                same
-                and sum(costs) < total
-                and not problems(inst, Solution.from_indices(inst, found))
-            ):
-                routes, total = found, sum(costs)
-        how = "min-sum within the makespan"
-        if result.status is Status.OPTIMAL:
-            messages.append(
-                f"makespan proven; total cost {total:.6g} proven least among plans of that "
-                f"makespan ({how})"
-            )
-        else:
-            bound = "" if result.lower_bound is None else f" (bound {result.lower_bound:.6g})"
-            why = "time limit" if result.status is Status.TIME_LIMIT else result.status.value
-            messages.append(
-                f"makespan proven; total cost {total:.6g} not proven least among plans of "
-                f"that makespan{bound}: {why} ({how})"
-            )
+            cost = sum(inst.route_costs(found))
+            if cost < total and _within_makespan(inst, found, value):
+                routes, total = found, cost
+        proven = result.status is Status.OPTIMAL
+        bound = math.inf if result.lower_bound is None else result.lower_bound
+        why = "time limit" if result.status is Status.TIME_LIMIT else result.status.value
+        messages.append(
+            _tie_break_note(total, proven, bound, why, " (min-sum within the makespan)")
+        )
         return routes
 
     def _robot_order(self, instance: Instance, routes: list[list[int]]) -> list[list[int]]:
