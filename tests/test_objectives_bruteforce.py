@@ -7,7 +7,8 @@ types and sensors or none; service times; budgets none, loose, binding, per robo
 :func:`bruteforce.optimum` (every assignment and every order, from the instance's data alone):
 
 1. ``milp`` (its subset DP, and with ``dp_sites=0`` its MILP) and ``subset-dp`` report the
-   optimal objective value, or "infeasible" when brute force finds no plan; ``milp`` must take
+   optimal objective value (and, where the makespan's tie-break says its total is proven
+   least, that least total), or "infeasible" when brute force finds no plan; ``milp`` must take
    every combination (the acceptance of issue 10), ``subset-dp`` the combinations it declares;
 2. every heuristic that declares the case's requirements returns a valid plan no better than
    the optimum, never "infeasible" when a plan exists, and a bound no higher than the optimum;
@@ -164,6 +165,9 @@ def check_exact(case: FeaturedCase, res: Result, what: str) -> None:
         assert close(res.objective_value, case.optimum.value), message
         # a plan of optimal value costs at least the least total among them
         assert at_most(case.optimum.total, res.total_cost), message
+        if "proven least among plans" in res.message and "not proven least" not in res.message:
+            # the makespan's tie-break claims the least total among plans of least makespan
+            assert close(res.total_cost, case.optimum.total), message
         if res.lower_bound is not None:
             assert at_most(res.lower_bound, case.optimum.value), f"{message}, {res.lower_bound}"
     else:
