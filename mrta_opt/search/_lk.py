@@ -24,6 +24,13 @@ endpoints, and the result is kept if it is no costlier than before the kick, els
 before the kick is restored.
 ``np.random`` is numba's own generator, seeded by the caller.
 
+Candidates (:func:`alpha_nearest`, for tours of up to a few thousand nodes): LKH's
+alpha-nearness (Helsgaun, "An effective implementation of the Lin-Kernighan traveling salesman
+heuristic", 2000). Subgradient ascent on the 1-tree bound gives node penalties ``pi``; an
+edge's alpha is how much the minimum 1-tree under ``pi`` grows when it must hold that edge.
+Nodes list the edges of smallest alpha, which the optimal tour uses far more often than the
+nearest neighbours.
+
 Every helper of :func:`lk_descent` is inlined into it (``inline="always"``): numba increments
 and decrements the reference count of each array passed in a call, with atomic operations, and
 with ``_lk_move``, ``_flip`` and ``_reverse`` as calls that was about a third of a kick's time.
@@ -399,3 +406,179 @@ def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, 
             pos[:] = bp
     work[0] = cur
     return cur
+
+
+# -- alpha-nearness candidates (Helsgaun, 2000) ---------------------------------------------------
+
+
+@njit(cache=True)
+def local_costs(C, nodes):
+    """``D[a, b] = _c(C, nodes, a, b)``: the tour nodes' costs as one dense matrix, which the
+    ascent's O(n²) sweeps read row by row."""
+    n = nodes.shape[0]
+    D = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            D[a, b] = _c(C, nodes, a, b)
+    return D
+
+
+@njit(cache=True)
+def _one_tree(D, pi, parent, order, pw, deg):
+    """A minimum 1-tree under the penalties ``pi`` (edge ``a b`` weighs
+    ``c(a, b) + pi[a] + pi[b]``): a spanning tree of nodes ``1..n-1`` by Prim in O(n²), and the
+    two lightest edges at node 0. ``order``: the tree's nodes, each after its ``parent``
+    (``parent[order[0]] = -1``), ``pw[v]`` the weight of the edge to its parent; ``deg`` the
+    1-tree's degrees. ``D``: :func:`local_costs`. Returns the Lagrangian value and the weight of
+    node 0's second edge."""
+    n = D.shape[0]
+    key = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    key[1] = 0.0
+    parent[1] = -1
+    total = 0.0
+    for it in range(n - 1):
+        v = -1
+        best = np.inf
+        for u in range(1, n):
+            if not done[u] and (v < 0 or key[u] < best):
+                best = key[u]
+                v = u
+        done[v] = True
+        order[it] = v
+        pw[v] = best if it else 0.0
+        total += pw[v]
+        row = D[v]
+        pv = pi[v]
+        for u in range(1, n):
+            if not done[u]:
+                w = row[u] + pv + pi[u]
+                if w < key[u]:
+                    key[u] = w
+                    parent[u] = v
+    deg[:] = 0
+    for it in range(1, n - 1):
+        v = order[it]
+        deg[v] += 1
+        deg[parent[v]] += 1
+    b1, b2, w1, w2 = -1, -1, np.inf, np.inf
+    for u in range(1, n):
+        w = D[0, u] + pi[0] + pi[u]
+        if w < w1:
+            b2, w2, b1, w1 = b1, w1, u, w
+        elif w < w2:
+            b2, w2 = u, w
+    deg[0] = 2
+    deg[b1] += 1
+    deg[b2] += 1
+    return total + w1 + w2 - 2.0 * pi.sum(), w2
+
+
+@njit(cache=True)
+def ascent(D, iterations, upper):
+    """Penalties ``pi`` for the 1-tree bound: ``iterations`` steps of subgradient ascent, Polyak
+    steps ``lam (upper - w) / |g|²`` towards ``upper`` (a tour's cost) along ``0.7 g + 0.3 g_prev``
+    (``g``: degree less 2), ``lam`` from 2, halved after 10 steps without a better bound (and
+    the search back at the best ``pi``); the best ``pi`` found. ``D``: :func:`local_costs`.
+    O(n²) a step."""
+    n = D.shape[0]
+    parent = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    pw = np.empty(n)
+    deg = np.empty(n, dtype=np.int64)
+    pi = np.zeros(n)
+    best_pi = pi.copy()
+    prev = np.zeros(n)
+    best = -np.inf
+    lam = 2.0
+    stall = 0
+    for _ in range(iterations):
+        w, _w2 = _one_tree(D, pi, parent, order, pw, deg)
+        if w > best + 1e-12 * max(1.0, abs(w)):
+            best = w
+            best_pi[:] = pi
+            stall = 0
+        else:
+            stall += 1
+            if stall >= 10:  # a smaller step, from the best penalties
+                lam /= 2.0
+                stall = 0
+                pi[:] = best_pi
+                prev[:] = 0.0
+        norm = 0.0
+        for v in range(n):
+            g = deg[v] - 2.0
+            prev[v] = 0.7 * g + 0.3 * prev[v]
+            norm += g * g
+        if norm == 0.0 or upper <= w:
+            break  # the 1-tree is a tour, or the bound reached the tour: nothing to gain
+        step = lam * (upper - w) / norm
+        for v in range(n):
+            pi[v] += step * prev[v]
+    return best_pi
+
+
+@njit(cache=True)
+def alpha_lists(D, k, pi):
+    """``(n, k)``: each tour node's ``k`` alpha-nearest other nodes, by alpha then cost.
+    ``alpha(a, b)``: how much the minimum 1-tree under ``pi`` grows when it must hold the edge
+    ``a b``, its penalised cost less the heaviest edge on the tree's path from ``a`` to ``b``
+    (at node 0, less node 0's second edge; never below 0). O(n²) time and O(n) memory beyond
+    ``D`` (the topological sweep of LKH). ``D``: :func:`local_costs`, where an edge between two
+    copies of one matrix node is infinite and never listed."""
+    n = D.shape[0]
+    parent = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    pw = np.empty(n)
+    deg = np.empty(n, dtype=np.int64)
+    _w, w2 = _one_tree(D, pi, parent, order, pw, deg)
+    out = np.full((n, k), -1, dtype=np.int64)
+    oa = np.full(k, np.inf)
+    oc = np.full(k, np.inf)
+    beta = np.empty(n)
+    mark = np.full(n, -1, dtype=np.int64)
+    for i in range(n):
+        if i > 0:  # beta[j]: the heaviest edge on the tree path i .. j
+            beta[i] = -np.inf
+            mark[i] = i
+            v = i
+            while parent[v] != -1:
+                p = parent[v]
+                beta[p] = max(beta[v], pw[v])
+                mark[p] = i
+                v = p
+            for it in range(1, n - 1):
+                j = order[it]
+                if mark[j] != i:
+                    beta[j] = max(beta[parent[j]], pw[j])
+        oa[:] = np.inf
+        oc[:] = np.inf
+        for j in range(n):
+            if j == i:
+                continue
+            c = D[i, j]
+            if c == np.inf:
+                continue
+            if i == 0 or j == 0:
+                a = max(0.0, c + pi[i] + pi[j] - w2)
+            else:
+                a = c + pi[i] + pi[j] - beta[j]
+            q = k - 1
+            if a > oa[q] or (a == oa[q] and c >= oc[q]):
+                continue
+            while q > 0 and (oa[q - 1] > a or (oa[q - 1] == a and oc[q - 1] > c)):
+                oa[q] = oa[q - 1]
+                oc[q] = oc[q - 1]
+                out[i, q] = out[i, q - 1]
+                q -= 1
+            oa[q] = a
+            oc[q] = c
+            out[i, q] = j
+    return out
+
+
+@njit(cache=True)
+def alpha_nearest(C, nodes, k, iterations, upper):
+    """LKH's candidates: :func:`alpha_lists` under the penalties of :func:`ascent`."""
+    D = local_costs(C, nodes)
+    return alpha_lists(D, k, ascent(D, iterations, upper))

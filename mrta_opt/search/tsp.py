@@ -9,7 +9,9 @@ a route's sites and its service time, so a shorter route is still within its bud
 serves the same sensors: the move is feasible whatever the instance asks, and it never
 lengthens a route, so neither objective gets worse. A route of :data:`MERGE_SITES` to
 :data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs of chained LK, and then the best tour
-in the union of their edges (:func:`merge_tours`, tour merging).
+in the union of their edges (:func:`merge_tours`, tour merging). Each node's candidates are
+its 8 alpha-nearest nodes, as in LKH (:func:`_candidates`), on routes of up to
+:data:`ALPHA_MAX_SITES` sites, its 8 nearest above.
 
 Where no budget, sensor, start or robot's own cost tells the robots apart and the sum is the
 objective (:func:`jointly`), :func:`polish` ends with chained LK on all routes as one tour
@@ -35,6 +37,19 @@ KS = lazy_module("mrta_opt.search._kernels")  # the local search's: its neighbou
 
 #: candidates per node (its nearest nodes on the route)
 CANDIDATES = 8
+#: candidates per node by alpha-nearness (:func:`_candidates`), on routes of up to
+#: :data:`ALPHA_MAX_SITES` sites; 0: nearest nodes everywhere
+ALPHA_CANDIDATES = 8
+#: subgradient steps of the 1-tree ascent behind the alpha values
+ALPHA_STEPS = 100
+#: above this many sites a route's candidates are its nearest nodes (the ascent is O(n²) a step)
+ALPHA_MAX_SITES = 2000
+#: the ascent's cost, nanoseconds per step and squared node (1.1 measured at 1,000 nodes)
+ASCENT_NS = 1.2
+#: under a clock, the ascent takes at most this share of a route's time: fewer steps, and
+#: below :data:`ALPHA_MIN_STEPS` the nearest nodes instead
+ALPHA_SHARE = 0.25
+ALPHA_MIN_STEPS = 20
 #: alternatives tried for an LK move's first steps (backtracking), one at the deeper ones
 BREADTH = (5, 3)
 #: flips at most in one LK move
@@ -75,9 +90,23 @@ class TourImprover:
         The depot's matrix index.
     seed
         Seeds the kicks.
+    cand
+        Candidate lists from another improver of the same ``route`` (:attr:`cand`), else
+        :func:`_candidates`.
+    seconds
+        The route's time, of which the candidates' ascent takes at most :data:`ALPHA_SHARE`.
     """
 
-    def __init__(self, cost: np.ndarray, route: Sequence[int], depot: int, *, seed: int = 0):
+    def __init__(
+        self,
+        cost: np.ndarray,
+        route: Sequence[int],
+        depot: int,
+        *,
+        seed: int = 0,
+        cand: np.ndarray | None = None,
+        seconds: float | None = None,
+    ):
         # read-only, C-contiguous: the kernels see one array type, so they compile once
         self.cost = np.ascontiguousarray(cost, dtype=float).view()
         self.cost.setflags(write=False)
@@ -88,12 +117,28 @@ class TourImprover:
         self.pos = np.arange(n, dtype=np.int64)
         #: whether the route's costs are symmetric; chained LK runs only if they are
         self.symmetric = bool(K.is_symmetric(self.cost, self.nodes))
-        self.cand = _candidates(self.cost, self.nodes, self.depot)
+        if cand is None:
+            if self.symmetric:
+                cand = _candidates(self.cost, self.nodes, self.depot, seconds)
+            else:  # no LK, no ascent
+                cand = _nearest(self.cost, self.nodes, self.depot)
+        self.cand = cand
         self.work = np.full(1, np.nan)
         self.seed = int(seed)
         self.kicks = 0
         scale = float(np.mean(self.cost[self.depot, self.nodes])) if n > 1 else 1.0
         self.eps = 1e-9 * max(1.0, scale)
+
+    def start(self, route: Sequence[int]) -> None:
+        """Start from ``route``, the same sites (and copies) in another order, keeping the
+        candidate lists."""
+        where: dict[int, list[int]] = {}
+        for p in range(self.nodes.size - 1, 0, -1):
+            where.setdefault(int(self.nodes[p]), []).append(p)
+        self.t[0] = 0
+        self.t[1:] = [where[int(v)].pop() for v in route]
+        self.pos[self.t] = np.arange(self.nodes.size)
+        self.work[0] = np.nan
 
     def run(self, kicks: int) -> float:
         """``kicks`` more kicks (the first call descends to an LK local optimum first); returns
@@ -116,7 +161,27 @@ class TourImprover:
         return self.nodes[order].tolist()
 
 
-def _candidates(cost: np.ndarray, nodes: np.ndarray, depot: int) -> np.ndarray:
+def _candidates(
+    cost: np.ndarray, nodes: np.ndarray, depot: int, seconds: float | None = None
+) -> np.ndarray:
+    """Each node's candidates, by position in ``nodes``: its :data:`ALPHA_CANDIDATES`
+    alpha-nearest nodes (LKH's choice, :func:`~mrta_opt.search._lk.alpha_nearest`, with
+    :data:`ALPHA_STEPS` steps of ascent towards the cost of ``nodes`` as a tour) on a route of up
+    to :data:`ALPHA_MAX_SITES` sites, else its nearest (:func:`_nearest`). With ``seconds``,
+    the route's time, the ascent takes at most :data:`ALPHA_SHARE` of it, by the estimate
+    :data:`ASCENT_NS`."""
+    n = nodes.size
+    steps = ALPHA_STEPS
+    if seconds is not None:
+        steps = min(steps, int(ALPHA_SHARE * seconds / (ASCENT_NS * 1e-9 * n * n)))
+    if ALPHA_CANDIDATES and ALPHA_CANDIDATES < n - 1 and n <= ALPHA_MAX_SITES + 1:
+        if steps >= ALPHA_MIN_STEPS:
+            upper = K.tour_cost(np.arange(n), cost, nodes)
+            return K.alpha_nearest(cost, nodes, ALPHA_CANDIDATES, steps, upper)
+    return _nearest(cost, nodes, depot)
+
+
+def _nearest(cost: np.ndarray, nodes: np.ndarray, depot: int) -> np.ndarray:
     """Each node's :data:`CANDIDATES` nearest on the route, by position in ``nodes``, the
     depot's copies counting as one node: a site near the depot lists every copy (one of them
     is where a route ends next to it) and still its nearest sites."""
@@ -188,8 +253,11 @@ def improve_routes(
         def cost_of(route: Sequence[int], k: int = k) -> float:
             return _cost(costs[k], depot, route)
 
-        imps = [
-            TourImprover(costs[k], routes[k], depot, seed=seed + k + 7919 * i) for i in range(lines)
+        share = None if end is None else max(0.0, until - time.perf_counter())
+        first = TourImprover(costs[k], routes[k], depot, seed=seed + k, seconds=share)
+        imps = [first] + [
+            TourImprover(costs[k], routes[k], depot, seed=seed + k + 7919 * i, cand=first.cand)
+            for i in range(1, lines)
         ]
         if not imps[0].symmetric:
             continue
@@ -223,7 +291,10 @@ def improve_routes(
                 if merged is not None and cost_of(merged) < cost_of(new):
                     new = merged
             if end is not None:  # the time the merge left: chained LK on from the merged tour
-                imp = TourImprover(costs[k], new, depot, seed=seed + k + 7919 * lines)
+                imp = TourImprover(
+                    costs[k], routes[k], depot, seed=seed + k + 7919 * lines, cand=first.cand
+                )
+                imp.start(new)
                 imp.run(0)
                 while time.perf_counter() < until and not halted():
                     imp.run(_CHUNK)

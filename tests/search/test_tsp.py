@@ -149,22 +149,125 @@ def split(giant, depot):
     return out
 
 
-def test_candidates_count_the_depot_copies_as_one():
+def test_nearest_candidates_count_the_depot_copies_as_one():
     cost = euclidean(40, 6)
     routes = [list(range(1, 14)), list(range(14, 27)), list(range(27, 40))]
-    imp = TourImprover(cost, giant_of(routes, 0), 0)
-    copies = np.flatnonzero(imp.nodes == 0)
+    nodes = np.array([0, *giant_of(routes, 0)])
+    copies = np.flatnonzero(nodes == 0)
     assert copies.size == 3
-    for a, row in enumerate(imp.cand):
+    for a, row in enumerate(tsp._nearest(cost, nodes, 0)):
         row = row[row >= 0]
-        listed = imp.nodes[row]
+        listed = nodes[row]
         # nearest first, the copies side by side, and CANDIDATES distinct nodes in all
-        assert np.all(np.diff(cost[imp.nodes[a], listed]) >= 0)
+        assert np.all(np.diff(cost[nodes[a], listed]) >= 0)
         assert np.unique(listed).size == CANDIDATES
-        if imp.nodes[a] == 0:
+        if nodes[a] == 0:
             assert 0 not in listed  # a copy never lists a copy
         elif 0 in listed:
             assert set(copies) <= set(row.tolist())
+
+
+def brute_alpha(cost: np.ndarray) -> np.ndarray:
+    """alpha(i, j) from scipy's spanning tree and a search of its paths: how much the minimum
+    1-tree (a spanning tree of nodes 1.., and node 0's two lightest edges) grows when it must
+    hold the edge i j."""
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    n = cost.shape[0]
+    inner = cost[1:, 1:]
+    weight = inner + (1.0 - inner.min())  # the same tree; csgraph reads positive entries only
+    np.fill_diagonal(weight, 0.0)
+    tree = minimum_spanning_tree(weight).tocoo()
+    adjacent: dict[int, list[int]] = {v: [] for v in range(1, n)}
+    for a, b in zip(tree.row + 1, tree.col + 1, strict=True):
+        adjacent[a].append(b)
+        adjacent[b].append(a)
+    alpha = np.full((n, n), np.inf)
+    second = np.sort(cost[0, 1:])[1]  # node 0's second edge
+    for i in range(1, n):
+        alpha[0, i] = alpha[i, 0] = max(0.0, cost[0, i] - second)
+        heaviest = {i: -np.inf}  # along the tree path from i, by depth-first search
+        stack = [i]
+        while stack:
+            a = stack.pop()
+            for b in adjacent[a]:
+                if b not in heaviest:
+                    heaviest[b] = max(heaviest[a], cost[a, b])
+                    stack.append(b)
+        for j in range(1, n):
+            if j != i:
+                alpha[i, j] = cost[i, j] - heaviest[j]
+    return alpha
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_alpha_candidates_match_a_brute_force_alpha(seed):
+    # under penalties pi (zero, then random), the k smallest alphas of the penalised costs
+    rng = np.random.default_rng(seed)
+    cost = euclidean(30, seed)
+    pi = np.zeros(30) if seed == 0 else rng.uniform(-5, 5, 30)
+    got = tsp.K.alpha_lists(cost, 6, pi)
+    penalised = cost + pi[:, None] + pi[None, :]
+    alpha = brute_alpha(penalised)
+    for i in range(30):
+        row = got[i]
+        assert i not in row and np.unique(row).size == 6
+        assert np.all(np.diff(alpha[i, row]) >= -1e-9)  # smallest first (ties: float noise)
+        rest = np.sort(np.delete(alpha[i], [i, *row]))
+        assert alpha[i, row].max() <= rest[0] + 1e-9  # and none left out smaller
+
+
+def test_the_ascent_raises_the_one_tree_bound_up_to_the_optimum():
+    inst = mrta_opt.load_instance(TSPLIB / "eil51.tsp", robots=1)
+    nodes = np.array([inst.depot, *inst.sites])
+    n = nodes.size
+
+    D = tsp.K.local_costs(inst.cost, nodes)
+
+    def bound(pi):
+        work = [np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)]
+        return tsp.K._one_tree(D, pi, *work, np.empty(n, dtype=np.int64))[0]
+
+    # towards the file's order (3.3 x the optimum), and towards a tour as good as polish has
+    far = tour_cost(inst.cost, inst.depot, inst.sites)
+    near = tour_cost(inst.cost, inst.depot, improve_route(inst.cost, inst.sites, 0, kicks=100))
+    assert far > 3 * OPTIMA["eil51"] and near < 1.01 * OPTIMA["eil51"]
+    at_far, at_near = (bound(tsp.K.ascent(D, 100, upper)) for upper in (far, near))
+    assert bound(np.zeros(n)) < at_far < at_near <= OPTIMA["eil51"]
+    assert at_near > 0.99 * OPTIMA["eil51"]  # Held-Karp: 422.5
+
+
+def test_alpha_candidates_never_list_a_copy_from_a_copy():
+    cost = euclidean(40, 6)
+    routes = [list(range(1, 14)), list(range(14, 27)), list(range(27, 40))]
+    imp = TourImprover(cost, giant_of(routes, 0), 0)
+    assert imp.cand.shape[1] == tsp.ALPHA_CANDIDATES
+    for a, row in enumerate(imp.cand):
+        assert row.min() >= 0 and np.unique(row).size == row.size and a not in row
+        if imp.nodes[a] == 0:
+            assert 0 not in imp.nodes[row]
+
+
+def test_a_short_clock_takes_the_nearest_candidates_instead_of_the_ascent():
+    cost = euclidean(300, 1)
+    nodes = np.arange(300)
+    nearest = tsp._nearest(cost, nodes, 0)
+    alpha = tsp._candidates(cost, nodes, 0)
+    assert not np.array_equal(alpha, nearest)
+    assert np.array_equal(tsp._candidates(cost, nodes, 0, seconds=1e-4), nearest)
+    # enough time for the steps it needs (0.1 s here) and the ascent runs in full
+    assert np.array_equal(tsp._candidates(cost, nodes, 0, seconds=100.0), alpha)
+
+
+def test_start_sets_the_tour_and_keeps_the_candidates():
+    cost = euclidean(40, 2)
+    imp = TourImprover(cost, list(range(1, 40)), 0)
+    cand = imp.cand.copy()
+    other = list(np.random.default_rng(0).permutation(np.arange(1, 40)))
+    imp.start(other)
+    assert imp.route == other and np.array_equal(imp.cand, cand)
+    assert imp.run(10) <= tour_cost(cost, 0, other) + 1e-9
+    assert sorted(imp.route) == list(range(1, 40))
 
 
 @pytest.mark.parametrize("seed", range(4))
