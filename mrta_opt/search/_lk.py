@@ -24,7 +24,8 @@ endpoints, and the result is kept if it is no costlier than before the kick, els
 before the kick is restored.
 ``np.random`` is numba's own generator, seeded by the caller.
 
-Candidates (:func:`alpha_nearest`, for tours of up to a few thousand nodes): LKH's
+Candidates (:func:`alpha_nearest`, dense, for tours of up to a few thousand nodes, and
+:func:`sparse_alpha_nearest` on a graph of near neighbours for longer ones): LKH's
 alpha-nearness (Helsgaun, "An effective implementation of the Lin-Kernighan traveling salesman
 heuristic", 2000). Subgradient ascent on the 1-tree bound gives node penalties ``pi``; an
 edge's alpha is how much the minimum 1-tree under ``pi`` grows when it must hold that edge.
@@ -424,6 +425,17 @@ def local_costs(C, nodes):
 
 
 @njit(cache=True)
+def _tree_arrays(n):
+    """A 1-tree's arrays for :func:`_one_tree`: ``parent``, ``order``, ``pw``, ``deg``."""
+    return (
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+    )
+
+
+@njit(cache=True)
 def _one_tree(D, pi, parent, order, pw, deg):
     """A minimum 1-tree under the penalties ``pi`` (edge ``a b`` weighs
     ``c(a, b) + pi[a] + pi[b]``): a spanning tree of nodes ``1..n-1`` by Prim in O(n²), and the
@@ -474,6 +486,35 @@ def _one_tree(D, pi, parent, order, pw, deg):
     return total + w1 + w2 - 2.0 * pi.sum(), w2
 
 
+@njit(cache=True, inline="always")
+def _subgradient(w, deg, pi, best_pi, prev, state, upper):
+    """One step of :func:`ascent` from a 1-tree of value ``w`` and degrees ``deg``; ``state``
+    holds the best value, ``lam`` and the steps since the best. False when there is nothing
+    left to gain (the 1-tree is a tour, or its value reached ``upper``)."""
+    if w > state[0] + 1e-12 * max(1.0, abs(w)):
+        state[0] = w
+        best_pi[:] = pi
+        state[2] = 0.0
+    else:
+        state[2] += 1.0
+        if state[2] >= 10.0:  # a smaller step, from the best penalties
+            state[1] /= 2.0
+            state[2] = 0.0
+            pi[:] = best_pi
+            prev[:] = 0.0
+    norm = 0.0
+    for v in range(pi.shape[0]):
+        g = deg[v] - 2.0
+        prev[v] = 0.7 * g + 0.3 * prev[v]
+        norm += g * g
+    if norm == 0.0 or upper <= w:
+        return False
+    step = state[1] * (upper - w) / norm
+    for v in range(pi.shape[0]):
+        pi[v] += step * prev[v]
+    return True
+
+
 @njit(cache=True)
 def ascent(D, iterations, upper):
     """Penalties ``pi`` for the 1-tree bound: ``iterations`` steps of subgradient ascent, Polyak
@@ -482,39 +523,12 @@ def ascent(D, iterations, upper):
     the search back at the best ``pi``); the best ``pi`` found. ``D``: :func:`local_costs`.
     O(n²) a step."""
     n = D.shape[0]
-    parent = np.empty(n, dtype=np.int64)
-    order = np.empty(n, dtype=np.int64)
-    pw = np.empty(n)
-    deg = np.empty(n, dtype=np.int64)
-    pi = np.zeros(n)
-    best_pi = pi.copy()
-    prev = np.zeros(n)
-    best = -np.inf
-    lam = 2.0
-    stall = 0
+    parent, order, pw, deg = _tree_arrays(n)
+    pi, best_pi, prev, state = np.zeros(n), np.zeros(n), np.zeros(n), np.array([-np.inf, 2.0, 0.0])
     for _ in range(iterations):
         w, _w2 = _one_tree(D, pi, parent, order, pw, deg)
-        if w > best + 1e-12 * max(1.0, abs(w)):
-            best = w
-            best_pi[:] = pi
-            stall = 0
-        else:
-            stall += 1
-            if stall >= 10:  # a smaller step, from the best penalties
-                lam /= 2.0
-                stall = 0
-                pi[:] = best_pi
-                prev[:] = 0.0
-        norm = 0.0
-        for v in range(n):
-            g = deg[v] - 2.0
-            prev[v] = 0.7 * g + 0.3 * prev[v]
-            norm += g * g
-        if norm == 0.0 or upper <= w:
-            break  # the 1-tree is a tour, or the bound reached the tour: nothing to gain
-        step = lam * (upper - w) / norm
-        for v in range(n):
-            pi[v] += step * prev[v]
+        if not _subgradient(w, deg, pi, best_pi, prev, state, upper):
+            break
     return best_pi
 
 
@@ -527,11 +541,19 @@ def alpha_lists(D, k, pi):
     ``D`` (the topological sweep of LKH). ``D``: :func:`local_costs`, where an edge between two
     copies of one matrix node is infinite and never listed."""
     n = D.shape[0]
-    parent = np.empty(n, dtype=np.int64)
-    order = np.empty(n, dtype=np.int64)
-    pw = np.empty(n)
-    deg = np.empty(n, dtype=np.int64)
+    parent, order, pw, deg = _tree_arrays(n)
     _w, w2 = _one_tree(D, pi, parent, order, pw, deg)
+    return _alpha(D, np.arange(n), np.empty((n, 0), dtype=np.int64), k, pi, parent, order, pw, w2)
+
+
+@njit(cache=True)
+def _alpha(C, nodes, pool, k, pi, parent, order, pw, w2):
+    """:func:`alpha_lists` from a 1-tree given as ``parent``, ``order``, ``pw`` and ``w2`` (as
+    :func:`_one_tree` leaves them): among all other nodes where ``pool`` has no columns, else
+    among each node's ``pool`` row (``-1``-padded)."""
+    n = nodes.shape[0]
+    every = pool.shape[1] == 0
+    width = n if every else pool.shape[1]
     out = np.full((n, k), -1, dtype=np.int64)
     oa = np.full(k, np.inf)
     oc = np.full(k, np.inf)
@@ -553,10 +575,11 @@ def alpha_lists(D, k, pi):
                     beta[j] = max(beta[parent[j]], pw[j])
         oa[:] = np.inf
         oc[:] = np.inf
-        for j in range(n):
-            if j == i:
+        for x in range(width):
+            j = x if every else pool[i, x]
+            if j < 0 or j == i:
                 continue
-            c = D[i, j]
+            c = _c(C, nodes, i, j)
             if c == np.inf:
                 continue
             if i == 0 or j == 0:
@@ -582,3 +605,124 @@ def alpha_nearest(C, nodes, k, iterations, upper):
     """LKH's candidates: :func:`alpha_lists` under the penalties of :func:`ascent`."""
     D = local_costs(C, nodes)
     return alpha_lists(D, k, ascent(D, iterations, upper))
+
+
+# -- the same on a sparse graph, for long tours ---------------------------------------------------
+
+
+@njit(cache=True)
+def _edges(C, nodes, pool):
+    """The undirected edges of the graph ``pool`` (each node's row of neighbours, ``-1``-padded),
+    once each: endpoints ``a < b`` and costs; none between two copies of one matrix node."""
+    n, w = pool.shape
+    code = np.empty(n * w, dtype=np.int64)
+    m = 0
+    for a in range(n):
+        for x in range(w):
+            b = pool[a, x]
+            if b >= 0 and b != a and _c(C, nodes, a, b) < np.inf:
+                code[m] = min(a, b) * n + max(a, b)
+                m += 1
+    code = np.unique(code[:m])
+    ea = code // n
+    eb = code % n
+    ec = np.empty(code.shape[0])
+    for e in range(code.shape[0]):
+        ec[e] = _c(C, nodes, ea[e], eb[e])
+    return ea, eb, ec
+
+
+@njit(cache=True)
+def _sparse_one_tree(n, ea, eb, ec, pi, parent, order, pw, deg):
+    """:func:`_one_tree` on the edges ``ea, eb, ec`` alone (Kruskal, O(E log E)): the same
+    outputs, or ``(nan, nan)`` when the graph does not span nodes ``1..n-1`` or gives node 0
+    fewer than two edges."""
+    w = ec + pi[ea] + pi[eb]
+    up = np.arange(n)  # union-find, by path halving
+    ta = np.empty(n, dtype=np.int64)
+    tb = np.empty(n, dtype=np.int64)
+    tw = np.empty(n)
+    t = 0
+    b1, b2, w1, w2 = -1, -1, np.inf, np.inf
+    for e in np.argsort(w):
+        a, b = ea[e], eb[e]
+        if a == 0:  # node 0's two lightest edges, in order of weight
+            if b1 < 0:
+                b1, w1 = b, w[e]
+            elif b2 < 0:
+                b2, w2 = b, w[e]
+            continue
+        ra, rb = a, b
+        while up[ra] != ra:
+            up[ra] = up[up[ra]]
+            ra = up[ra]
+        while up[rb] != rb:
+            up[rb] = up[up[rb]]
+            rb = up[rb]
+        if ra != rb and t < n - 2:
+            up[ra] = rb
+            ta[t], tb[t], tw[t] = a, b, w[e]
+            t += 1
+    if t < n - 2 or b2 < 0:
+        return np.nan, np.nan
+    # the tree rooted at node 1, breadth first: order, parent, pw
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for x in range(t):
+        ptr[ta[x] + 1] += 1
+        ptr[tb[x] + 1] += 1
+    for v in range(n):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:-1].copy()
+    nb = np.empty(2 * t, dtype=np.int64)
+    nw = np.empty(2 * t)
+    for x in range(t):
+        nb[fill[ta[x]]], nw[fill[ta[x]]] = tb[x], tw[x]
+        fill[ta[x]] += 1
+        nb[fill[tb[x]]], nw[fill[tb[x]]] = ta[x], tw[x]
+        fill[tb[x]] += 1
+    parent[1] = -1
+    pw[1] = 0.0
+    order[0] = 1
+    head, tail = 0, 1
+    total = 0.0
+    while head < tail:
+        v = order[head]
+        head += 1
+        for x in range(ptr[v], ptr[v + 1]):
+            u = nb[x]
+            if u != parent[v]:
+                parent[u] = v
+                pw[u] = nw[x]
+                total += nw[x]
+                order[tail] = u
+                tail += 1
+    deg[:] = 0
+    for x in range(t):
+        deg[ta[x]] += 1
+        deg[tb[x]] += 1
+    deg[0] = 2
+    deg[b1] += 1
+    deg[b2] += 1
+    return total + w1 + w2 - 2.0 * pi.sum(), w2
+
+
+@njit(cache=True)
+def sparse_alpha_nearest(C, nodes, pool, k, iterations, upper):
+    """:func:`alpha_nearest` for long tours, in O(n·w) memory: the ascent on the graph of
+    ``pool`` (each node's ``w`` nearest, say) by Kruskal, the alphas of that graph's minimum
+    1-tree, each node's ``k`` least among its ``pool`` row. The same steps as :func:`ascent`.
+    ``None`` when the graph does not span the tour."""
+    n = nodes.shape[0]
+    ea, eb, ec = _edges(C, nodes, pool)
+    parent, order, pw, deg = _tree_arrays(n)
+    pi, best_pi, prev, state = np.zeros(n), np.zeros(n), np.zeros(n), np.array([-np.inf, 2.0, 0.0])
+    for _ in range(iterations):
+        w, _w2 = _sparse_one_tree(n, ea, eb, ec, pi, parent, order, pw, deg)
+        if np.isnan(w):
+            return None
+        if not _subgradient(w, deg, pi, best_pi, prev, state, upper):
+            break
+    w, w2 = _sparse_one_tree(n, ea, eb, ec, best_pi, parent, order, pw, deg)
+    if np.isnan(w):
+        return None
+    return _alpha(C, nodes, pool, k, best_pi, parent, order, pw, w2)

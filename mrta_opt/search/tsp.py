@@ -10,8 +10,8 @@ serves the same sensors: the move is feasible whatever the instance asks, and it
 lengthens a route, so neither objective gets worse. A route of :data:`MERGE_SITES` to
 :data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs of chained LK, and then the best tour
 in the union of their edges (:func:`merge_tours`, tour merging). Each node's candidates are
-its 8 alpha-nearest nodes, as in LKH (:func:`_candidates`), on routes of up to
-:data:`ALPHA_MAX_SITES` sites, its 8 nearest above.
+its 8 alpha-nearest nodes, as in LKH (:func:`_candidates`; above :data:`ALPHA_MAX_SITES` sites
+among its 16 nearest, from an ascent on the graph of those).
 
 Where no budget, sensor, start or robot's own cost tells the robots apart and the sum is the
 objective (:func:`jointly`), :func:`polish` ends with chained LK on all routes as one tour
@@ -42,10 +42,14 @@ CANDIDATES = 8
 ALPHA_CANDIDATES = 8
 #: subgradient steps of the 1-tree ascent behind the alpha values
 ALPHA_STEPS = 100
-#: above this many sites a route's candidates are its nearest nodes (the ascent is O(n²) a step)
+#: above this many sites the ascent runs on each node's :data:`ALPHA_POOL` nearest alone (the
+#: dense one is O(n²) a step), and each node's candidates are the least alphas among them
 ALPHA_MAX_SITES = 2000
+ALPHA_POOL = 16
 #: the ascent's cost, nanoseconds per step and squared node (1.1 measured at 1,000 nodes)
 ASCENT_NS = 1.2
+#: the sparse ascent's, nanoseconds per step, node and pool entry (1.5 measured at 10,000 nodes)
+SPARSE_ASCENT_NS = 1.5
 #: under a clock, the ascent takes at most this share of a route's time: fewer steps, and
 #: below :data:`ALPHA_MIN_STEPS` the nearest nodes instead
 ALPHA_SHARE = 0.25
@@ -166,33 +170,43 @@ def _candidates(
 ) -> np.ndarray:
     """Each node's candidates, by position in ``nodes``: its :data:`ALPHA_CANDIDATES`
     alpha-nearest nodes (LKH's choice, :func:`~mrta_opt.search._lk.alpha_nearest`, with
-    :data:`ALPHA_STEPS` steps of ascent towards the cost of ``nodes`` as a tour) on a route of up
-    to :data:`ALPHA_MAX_SITES` sites, else its nearest (:func:`_nearest`). With ``seconds``,
-    the route's time, the ascent takes at most :data:`ALPHA_SHARE` of it, by the estimate
-    :data:`ASCENT_NS`."""
+    :data:`ALPHA_STEPS` steps of ascent towards the cost of ``nodes`` as a tour). On a route of
+    more than :data:`ALPHA_MAX_SITES` sites, the ascent and the alphas are those of the graph of
+    each node's :data:`ALPHA_POOL` nearest (:func:`~mrta_opt.search._lk.sparse_alpha_nearest`).
+    With ``seconds``, the route's time, the ascent takes at most :data:`ALPHA_SHARE` of it, by
+    the estimates :data:`ASCENT_NS` and :data:`SPARSE_ASCENT_NS`, with fewer steps; below
+    :data:`ALPHA_MIN_STEPS` steps, and where the sparse graph does not span the route, the
+    candidates are the nearest nodes (:func:`_nearest`)."""
     n = nodes.size
+    if not ALPHA_CANDIDATES or ALPHA_CANDIDATES >= n - 1:
+        return _nearest(cost, nodes, depot)
+    dense = n <= ALPHA_MAX_SITES + 1
+    per_step = ASCENT_NS * n * n if dense else SPARSE_ASCENT_NS * n * ALPHA_POOL
     steps = ALPHA_STEPS
     if seconds is not None:
-        steps = min(steps, int(ALPHA_SHARE * seconds / (ASCENT_NS * 1e-9 * n * n)))
-    if ALPHA_CANDIDATES and ALPHA_CANDIDATES < n - 1 and n <= ALPHA_MAX_SITES + 1:
-        if steps >= ALPHA_MIN_STEPS:
-            upper = K.tour_cost(np.arange(n), cost, nodes)
-            return K.alpha_nearest(cost, nodes, ALPHA_CANDIDATES, steps, upper)
-    return _nearest(cost, nodes, depot)
+        steps = min(steps, int(ALPHA_SHARE * seconds / (1e-9 * per_step)))
+    if steps < ALPHA_MIN_STEPS:
+        return _nearest(cost, nodes, depot)
+    upper = K.tour_cost(np.arange(n), cost, nodes)
+    if dense:
+        return K.alpha_nearest(cost, nodes, ALPHA_CANDIDATES, steps, upper)
+    pool = _nearest(cost, nodes, depot, ALPHA_POOL)
+    cand = K.sparse_alpha_nearest(cost, nodes, pool, ALPHA_CANDIDATES, steps, upper)
+    return _nearest(cost, nodes, depot) if cand is None else cand
 
 
-def _nearest(cost: np.ndarray, nodes: np.ndarray, depot: int) -> np.ndarray:
-    """Each node's :data:`CANDIDATES` nearest on the route, by position in ``nodes``, the
+def _nearest(cost: np.ndarray, nodes: np.ndarray, depot: int, k: int = CANDIDATES) -> np.ndarray:
+    """Each node's ``k`` nearest on the route, by position in ``nodes``, the
     depot's copies counting as one node: a site near the depot lists every copy (one of them
     is where a route ends next to it) and still its nearest sites."""
     copies = int(np.count_nonzero(nodes == depot))
-    cand = KS.nearest_of(cost, nodes, nodes, CANDIDATES + copies - 1)
+    cand = KS.nearest_of(cost, nodes, nodes, k + copies - 1)
     if copies > 1:
         real = cand >= 0
         copy = real & (nodes[np.maximum(cand, 0)] == depot)
         later_copy = copy & (np.cumsum(copy, axis=1) > 1)
         distinct = np.cumsum(real & ~later_copy, axis=1)  # nodes counted so far, in order
-        cand = np.where(real & (distinct <= CANDIDATES), cand, -1)
+        cand = np.where(real & (distinct <= k), cand, -1)
     return cand
 
 

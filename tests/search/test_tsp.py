@@ -225,8 +225,7 @@ def test_the_ascent_raises_the_one_tree_bound_up_to_the_optimum():
     D = tsp.K.local_costs(inst.cost, nodes)
 
     def bound(pi):
-        work = [np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n)]
-        return tsp.K._one_tree(D, pi, *work, np.empty(n, dtype=np.int64))[0]
+        return tsp.K._one_tree(D, pi, *tsp.K._tree_arrays(n))[0]
 
     # towards the file's order (3.3 x the optimum), and towards a tour as good as polish has
     far = tour_cost(inst.cost, inst.depot, inst.sites)
@@ -235,6 +234,47 @@ def test_the_ascent_raises_the_one_tree_bound_up_to_the_optimum():
     at_far, at_near = (bound(tsp.K.ascent(D, 100, upper)) for upper in (far, near))
     assert bound(np.zeros(n)) < at_far < at_near <= OPTIMA["eil51"]
     assert at_near > 0.99 * OPTIMA["eil51"]  # Held-Karp: 422.5
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_sparse_ascent_on_the_complete_graph_is_the_dense_one(seed):
+    # Kruskal on every edge finds the tree Prim finds: the same penalties, the same lists (in
+    # the same order but where two alphas tie up to float noise)
+    cost = euclidean(40, seed)
+    nodes = np.arange(40)
+    upper = tour_cost(cost, 0, range(1, 40))
+    every = np.array([[j for j in range(40) if j != i] for i in range(40)])
+    dense = tsp.K.alpha_nearest(cost, nodes, 6, 100, upper)
+    sparse = tsp.K.sparse_alpha_nearest(cost, nodes, every, 6, 100, upper)
+    assert np.array_equal(np.sort(sparse, axis=1), np.sort(dense, axis=1))
+
+
+def test_the_sparse_ascent_gives_up_on_a_graph_that_does_not_span():
+    # two clusters far apart, each node's 3 nearest in its own: no tree spans both
+    xy = np.random.default_rng(0).uniform(0, 1, (40, 2))
+    xy[20:] += 100
+    cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+    nodes = np.arange(40)
+    pool = tsp._nearest(cost, nodes, 0, 3)
+    assert tsp.K.sparse_alpha_nearest(cost, nodes, pool, 3, 50, 1e3) is None
+    assert (
+        tsp.K.sparse_alpha_nearest(cost, nodes, tsp._nearest(cost, nodes, 0, 25), 3, 50, 1e3)
+        is not None
+    )
+
+
+def test_long_routes_take_alpha_candidates_from_their_nearest(monkeypatch):
+    monkeypatch.setattr(tsp, "ALPHA_MAX_SITES", 30)
+    cost = euclidean(120, 4)
+    routes = [list(range(1, 40)), list(range(40, 80)), list(range(80, 120))]
+    imp = TourImprover(cost, giant_of(routes, 0), 0)
+    pool = tsp._nearest(cost, imp.nodes, 0, tsp.ALPHA_POOL)
+    assert not np.array_equal(imp.cand, tsp._nearest(cost, imp.nodes, 0))
+    for a, row in enumerate(imp.cand):
+        assert row.min() >= 0 and np.unique(row).size == tsp.ALPHA_CANDIDATES
+        assert set(row.tolist()) <= set(pool[a].tolist())
+        if imp.nodes[a] == 0:
+            assert 0 not in imp.nodes[row]
 
 
 def test_alpha_candidates_never_list_a_copy_from_a_copy():
