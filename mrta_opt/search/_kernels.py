@@ -777,13 +777,18 @@ def ruin_recreate(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_remove, out, removed
     neighbour, else anywhere): the cheapest for min-sum; for the makespan the one that keeps the
     longest route shortest, then the cheapest. For the makespan the first site is drawn from the
     longest route half of the time. Only robots that may serve a site get it. Returns False if
-    a site found no feasible position (the caller undoes the step)."""
+    a site found no feasible position, or if a route ends over its budget and longer than it
+    was: with costs off the triangle inequality, removing a site can lengthen a route (the caller
+    undoes the step)."""
     R, L, ro, po, P = st
     cost, length, rc, budget, nbr, allow, sc = dat
     allow_idle, eps = cfg
     segs, top = scr[2], scr[4]
     active, queue, qs = qu
     m = L.shape[0]
+    before = np.empty(m)  # each route's length: with costs off the triangle inequality a
+    for k in range(m):  # route may get longer when sites leave it
+        before[k] = P[rc[k], 2, k, L[k] + 1]
     u0 = sites[np.random.randint(sites.shape[0])]  # noqa: NPY002 (numba's generator)
     if tv is not None and np.random.random() < 0.5:  # noqa: NPY002
         top3(st, rc, top, tv)
@@ -877,8 +882,12 @@ def ruin_recreate(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_remove, out, removed
         _activate_around(bk_, po[w], R, L, active, queue, qs)
         if tv is not None:
             M = max(M, _own(bk_, P, L, rc))
-    if not allow_idle:
-        return _fill_empty(st, dat, bk, scr, qu, NA, NAs)
+    if not allow_idle and not _fill_empty(st, dat, bk, scr, qu, NA, NAs):
+        return False
+    for k in range(m):  # over its budget and longer than before: the caller undoes the step
+        now = P[rc[k], 2, k, L[k] + 1]
+        if now > budget[k] and now > before[k]:
+            return False
     return True
 
 

@@ -221,6 +221,31 @@ def test_never_infeasible_never_worse_by_the_objective(case, k):
     assert np.all(np.diff(trace) <= 1e-9 * max(1.0, trace[0]))
 
 
+def test_a_ruin_that_lengthens_a_route_off_the_triangle_inequality_is_undone():
+    # found by the test above: asymmetric costs where leaving out a site lengthens a route;
+    # the ruin had left route 0 at 198.4 over its budget of 166.2, and perturb accepted it
+    cost = np.array([
+        [0.0, 48.713, 91.744, 65.281, 77.986, 69.804, 32.552, 142.673],
+        [23.863, 0.0, 146.013, 27.073, 48.385, 109.639, 22.607, 76.685],
+        [105.121, 50.559, 0.0, 137.107, 43.076, 68.386, 39.333, 59.776],
+        [70.175, 16.272, 126.095, 0.0, 71.962, 123.824, 35.273, 60.596],
+        [91.792, 26.197, 94.286, 51.504, 0.0, 18.682, 56.898, 40.314],
+        [134.296, 60.308, 63.539, 78.69, 36.853, 0.0, 40.793, 91.117],
+        [105.538, 55.965, 78.131, 24.959, 65.307, 39.896, 0.0, 11.538],
+        [102.651, 96.115, 62.294, 62.328, 24.977, 59.267, 5.042, 0.0],
+    ])  # fmt: skip
+    start = [[2, 1], [4], [6, 5, 7, 3]]
+    budgets = np.array(Instance(cost=cost, n_robots=3).route_costs(start)) + 1e-6  # binding
+    inst = Instance(cost=cost, n_robots=3, budgets=budgets, objective="makespan")
+    assert inst.cost[0, 5] + inst.cost[5, 4] + inst.cost[4, 0] > budgets[0]  # a way to fail
+    for seed in range(20):  # 11 of these 20 ended over a budget before the fix
+        ls = LocalSearch(inst, [list(r) for r in start], neighbours=2)
+        ls.descend()
+        ls.perturb(30, seed=seed, remove=5, temperature=(2.0, 0.0))
+        check_valid(inst, ls.routes)
+        check_valid(inst, ls.best_routes())
+
+
 def test_makespan_descent_takes_work_off_the_longest_route():
     base = uniform(40, 4, n_robots=4, allow_idle=True, objective="makespan")
     sites = [int(v) for v in base.sites]
