@@ -46,14 +46,19 @@ ALPHA_STEPS = 100
 #: dense one is O(n²) a step), and each node's candidates are the least alphas among them
 ALPHA_MAX_SITES = 2000
 ALPHA_POOL = 16
-#: the ascent's cost, nanoseconds per step and squared node (1.1 measured at 1,000 nodes)
-ASCENT_NS = 1.2
-#: the sparse ascent's, nanoseconds per step, node and pool entry (1.5 measured at 10,000 nodes)
-SPARSE_ASCENT_NS = 1.5
+#: the ascent's cost, nanoseconds per step and squared node (measured: 1.1 at 1,000 nodes, 1.7
+#: at 1,500 and 2,000)
+ASCENT_NS = 1.7
+#: the sparse ascent's, nanoseconds per step, node and pool entry (100-150 measured at 10,000
+#: nodes: 15-24 ms a step)
+SPARSE_ASCENT_NS = 150.0
+#: what either costs once, nanoseconds per squared node (the costs or the pool, the last 1-tree,
+#: the alpha sweep: 0.5 s at 10,000 nodes)
+ALPHA_FIXED_NS = 10.0
 #: under a clock, the ascent takes at most this share of a route's time: fewer steps, and
 #: below :data:`ALPHA_MIN_STEPS` the nearest nodes instead
 ALPHA_SHARE = 0.25
-ALPHA_MIN_STEPS = 20
+ALPHA_MIN_STEPS = 50
 #: alternatives tried for an LK move's first steps (backtracking), one at the deeper ones
 BREADTH = (5, 3)
 #: flips at most in one LK move
@@ -174,9 +179,9 @@ def _candidates(
     more than :data:`ALPHA_MAX_SITES` sites, the ascent and the alphas are those of the graph of
     each node's :data:`ALPHA_POOL` nearest (:func:`~mrta_opt.search._lk.sparse_alpha_nearest`).
     With ``seconds``, the route's time, the ascent takes at most :data:`ALPHA_SHARE` of it, by
-    the estimates :data:`ASCENT_NS` and :data:`SPARSE_ASCENT_NS`, with fewer steps; below
-    :data:`ALPHA_MIN_STEPS` steps, and where the sparse graph does not span the route, the
-    candidates are the nearest nodes (:func:`_nearest`)."""
+    the estimates :data:`ASCENT_NS`, :data:`SPARSE_ASCENT_NS` and :data:`ALPHA_FIXED_NS`, with
+    fewer steps; below :data:`ALPHA_MIN_STEPS` steps, and where the sparse graph does not span
+    the route, the candidates are the nearest nodes (:func:`_nearest`)."""
     n = nodes.size
     if not ALPHA_CANDIDATES or ALPHA_CANDIDATES >= n - 1:
         return _nearest(cost, nodes, depot)
@@ -184,7 +189,8 @@ def _candidates(
     per_step = ASCENT_NS * n * n if dense else SPARSE_ASCENT_NS * n * ALPHA_POOL
     steps = ALPHA_STEPS
     if seconds is not None:
-        steps = min(steps, int(ALPHA_SHARE * seconds / (1e-9 * per_step)))
+        spare = ALPHA_SHARE * seconds - 1e-9 * ALPHA_FIXED_NS * n * n
+        steps = min(steps, int(max(0.0, spare) / (1e-9 * per_step)))
     if steps < ALPHA_MIN_STEPS:
         return _nearest(cost, nodes, depot)
     upper = K.tour_cost(np.arange(n), cost, nodes)
