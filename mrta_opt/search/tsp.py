@@ -37,8 +37,7 @@ KS = lazy_module("mrta_opt.search._kernels")  # the local search's: its neighbou
 
 #: candidates per node (its nearest nodes on the route)
 CANDIDATES = 8
-#: candidates per node by alpha-nearness (:func:`_candidates`), on routes of up to
-#: :data:`ALPHA_MAX_SITES` sites; 0: nearest nodes everywhere
+#: candidates per node by alpha-nearness (:func:`_candidates`); 0: nearest nodes everywhere
 ALPHA_CANDIDATES = 8
 #: subgradient steps of the 1-tree ascent behind the alpha values
 ALPHA_STEPS = 100
