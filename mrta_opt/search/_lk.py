@@ -14,6 +14,9 @@ and ``t4`` as the next step's ``t2``. ``t3`` is the candidate that maximises ``g
 added in the move is never removed in it, nor a removed one added back. The move keeps its
 prefix with the best closing gain (if positive) and undoes the rest.
 Reversals take the shorter side of the cycle, so a flip costs at most ``n / 2`` swaps.
+From a node where no such move gains, :func:`lk_descent` tries LK's alternate first step
+(:func:`_alt_choices`), a 3-opt move that flips with a positive gain at each step cannot make,
+and goes on with flips.
 
 Chained LK: from a local optimum (don't-look bits: a node is examined again only when an
 edge at it changed), a kick is a double bridge (``x A B y -> x B A y``) whose three removed
@@ -145,7 +148,7 @@ def _choices(t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, lv):
             break
         g = G - _c(C, nodes, t2, c3)
         if g <= eps:
-            break  # candidates are nearest first: the rest have no positive gain either
+            break  # as in LKH: exact for nearest lists (the rest cost more), a pruning for alpha
         if c3 == t1 or c3 == nxt:
             continue
         c4 = _step(t, pos, n, c3, -d)
@@ -164,17 +167,18 @@ def _choices(t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, lv):
 
 
 @njit(cache=True, inline="always")
-def _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf):
-    """The step adding ``t2-t3``: flip ``t2 .. t4``; returns ``t4`` and the new direction."""
+def _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf, f0):
+    """The step adding ``t2-t3``: flip ``t2 .. t4``; returns ``t4`` and the new direction.
+    ``f0``: the steps of the move before its first flip (2 after :func:`_alt_apply`)."""
     t4 = _step(t, pos, n, t3, -d)
     _flip(t, pos, n, t2, t4, d, flips, nf)
-    nf += 1
-    ed[2 * nf - 1, 0] = t2  # added
-    ed[2 * nf - 1, 1] = t3
-    ed[2 * nf, 0] = t4  # removed
-    ed[2 * nf, 1] = t3
-    touched[2 * nf] = t3
-    touched[2 * nf + 1] = t4
+    ne = nf + f0 + 1
+    ed[2 * ne - 1, 0] = t2  # added
+    ed[2 * ne - 1, 1] = t3
+    ed[2 * ne, 0] = t4  # removed
+    ed[2 * ne, 1] = t3
+    touched[2 * ne] = t3
+    touched[2 * ne + 1] = t4
     return t4, (1 if _step(t, pos, n, t1, 1) == t4 else -1)
 
 
@@ -191,34 +195,38 @@ def _scratch(levels, k):
 
 
 @njit(cache=True, inline="always")
-def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps):
+def _lk_move(
+    t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps, G0, f0, b0
+):
     """One LK move from ``t1`` with ``t2`` its neighbour in direction ``d0``. Returns
     ``(gain, touched count)``: the tour is improved by ``gain > 0`` and ``touched[:count]`` are
     the nodes whose edges changed, or the tour is as before and the gain is 0.
 
     ``breadth[l]`` alternatives are tried at step ``l`` for the first ``len(breadth)`` steps
-    (backtracking), one (the best) at the deeper ones. ``ws``: scratch (:func:`_scratch`)."""
+    (backtracking), one (the best) at the deeper ones. ``ws``: scratch (:func:`_scratch`).
+    ``G0``: the running gain at ``t2`` (``c(t1, t2)``, or more after ``f0`` steps of
+    :func:`_alt_apply`, whose edges ``ed`` and ``touched`` already hold); only a closing gain
+    above ``b0`` counts."""
     levels = breadth.shape[0]
     a3, av, na, ai, t2s, ds, bs, bf = ws
-    bs[0] = eps  # bs[l], bf[l]: the best closing gain before step l, and after how many flips
+    bs[0] = b0  # bs[l], bf[l]: the best closing gain before step l, and after how many flips
     bf[0] = 0
     ai[0] = 0
     t2 = _step(t, pos, n, t1, d0)
-    ed[0, 0] = t1  # ed[2i]: the removed edges, ed[2i + 1]: the added ones
-    ed[0, 1] = t2
-    touched[0] = t1
-    touched[1] = t2
+    if f0 == 0:
+        ed[0, 0] = t1  # ed[2i]: the removed edges, ed[2i + 1]: the added ones
+        ed[0, 1] = t2
+        touched[0] = t1
+        touched[1] = t2
     t2s[0], ds[0] = t2, d0
-    na[0] = _choices(
-        t1, t2, d0, _c(C, nodes, t1, t2), t, pos, n, C, nodes, cand, ed, 0, eps, a3, av, 0
-    )
+    na[0] = _choices(t1, t2, d0, G0, t, pos, n, C, nodes, cand, ed, f0, eps, a3, av, 0)
     lv = 0  # flips applied = the step being chosen
     while True:
         if ai[lv] >= min(na[lv], breadth[lv]):  # this step's alternatives are exhausted
             if bf[lv] > 0:  # a shorter prefix gains: keep it
                 for f in range(lv - 1, bf[lv] - 1, -1):
                     _reverse(t, pos, n, flips[f, 0], flips[f, 1])
-                return bs[lv], 2 * bf[lv] + 2
+                return bs[lv], 2 * (bf[lv] + f0) + 2
             if lv == 0:
                 return 0.0, 0
             lv -= 1
@@ -227,7 +235,7 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
         t3 = a3[lv, ai[lv]]
         G = av[lv, ai[lv]]
         ai[lv] += 1
-        t4, d = _apply(t1, t2s[lv], ds[lv], t3, t, pos, n, flips, touched, ed, lv)
+        t4, d = _apply(t1, t2s[lv], ds[lv], t3, t, pos, n, flips, touched, ed, lv, f0)
         nf = lv + 1
         best, best_f = bs[lv], bf[lv]  # the best closing of the steps before
         gain = G - _c(C, nodes, t4, t1)
@@ -235,7 +243,7 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
             best, best_f = gain, nf
         if nf < levels and nf < max_depth:  # a backtracking step: list its alternatives
             t2s[nf], ds[nf], bs[nf], bf[nf] = t4, d, best, best_f
-            na[nf] = _choices(t1, t4, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, nf)
+            na[nf] = _choices(t1, t4, d, G, t, pos, n, C, nodes, cand, ed, nf + f0, eps, a3, av, nf)
             ai[nf] = 0
             if na[nf] > 0:
                 lv = nf
@@ -243,11 +251,13 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
         else:  # the deeper steps: the best choice each, to max_depth
             t2 = t4
             while nf < max_depth:
-                m = _choices(t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf, eps, a3, av, levels)
+                m = _choices(
+                    t1, t2, d, G, t, pos, n, C, nodes, cand, ed, nf + f0, eps, a3, av, levels
+                )
                 if m == 0:
                     break
                 t3, G = a3[levels, 0], av[levels, 0]
-                t2, d = _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf)
+                t2, d = _apply(t1, t2, d, t3, t, pos, n, flips, touched, ed, nf, f0)
                 nf += 1
                 gain = G - _c(C, nodes, t2, t1)
                 if gain > best:
@@ -257,26 +267,172 @@ def _lk_move(t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth,
         for f in range(nf - 1, (best_f if best_f > 0 else lv) - 1, -1):
             _reverse(t, pos, n, flips[f, 0], flips[f, 1])
         if best_f > 0:
-            return best, 2 * best_f + 2
+            return best, 2 * (best_f + f0) + 2
+
+
+@njit(cache=True, inline="always")
+def _on_path(pos, n, a, b, c, d):
+    """Whether ``b`` lies on the path from ``a`` to ``c`` in direction ``d`` (ends included)."""
+    if d == 1:
+        return (pos[b] - pos[a]) % n <= (pos[c] - pos[a]) % n
+    return (pos[a] - pos[b]) % n <= (pos[a] - pos[c]) % n
+
+
+@njit(cache=True, inline="always")
+def _toward(t, pos, n, a, b):
+    """The direction in which ``b`` follows its neighbour ``a``."""
+    return 1 if _step(t, pos, n, a, 1) == b else -1
+
+
+@njit(cache=True)
+def _alt_scratch(k):
+    """Scratch of :func:`_alt_choices`: its ``(t3, t4)`` and ``(t5, t6)`` choices with their values,
+    the moves (``t2 .. t6`` and direction) with their running gains, and the reversals of one."""
+    return (
+        np.empty((k, 2), dtype=np.int64), np.empty(k), np.empty((k, 2), dtype=np.int64),
+        np.empty(k), np.empty((2 * k * k, 6), dtype=np.int64), np.empty(2 * k * k),
+        np.zeros((3, 2), dtype=np.int64),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _keep(keys, vals, count, k, v, x, y):
+    """Keep ``(x, y)`` with value ``v`` among the ``k`` best (largest first) of the ``count``
+    held in ``keys``, ``vals``; returns the new count."""
+    i = min(count, k - 1)
+    if count < k:
+        count += 1
+    elif v <= vals[i]:
+        return count
+    while i > 0 and vals[i - 1] < v:
+        vals[i] = vals[i - 1]
+        keys[i, 0] = keys[i - 1, 0]
+        keys[i, 1] = keys[i - 1, 1]
+        i -= 1
+    vals[i] = v
+    keys[i, 0] = x
+    keys[i, 1] = y
+    return count
+
+
+@njit(cache=True)
+def _alt_choices(t1, t, pos, n, C, nodes, cand, alt, aw, eps):
+    """The moves of LK's alternate first step from ``t1`` (Lin and Kernighan 1973; Concorde's
+    ``weird_second_step``), in the order :func:`lk_descent` tries them; returns how many.
+
+    In direction ``d0`` with ``t2`` after ``t1``: ``t4`` is the *successor* of ``t3``, so that
+    removing ``t1-t2`` and ``t3-t4`` and adding ``t2-t3`` closes the path ``t2 .. t3`` into a
+    cycle; adding ``t4-t5``, with ``t5`` on that cycle, and removing ``t5-t6``, either neighbour
+    of ``t5`` on it, make one tour again, with ``t6-t1`` as the closing edge (:func:`_alt_apply`).
+    That is a sequential 3-opt move which no sequence of flips with a positive gain at each step
+    makes (with ``t6`` after ``t5``, the segments ``t2 .. t5`` and ``t6 .. t3`` change places
+    unreversed). Per direction, ``alt[0]`` choices of ``t3`` and for each ``alt[1]`` of
+    ``(t5, t6)``, best lookahead first, each step at a positive running gain."""
+    a3, v3, a5, v5, mv, mg, _ = aw
+    m = 0
+    for d0 in (1, -1):
+        t2 = _step(t, pos, n, t1, d0)
+        G0 = _c(C, nodes, t1, t2)
+        nxt = _step(t, pos, n, t2, d0)
+        n3 = 0
+        for c in range(cand.shape[1]):
+            c3 = cand[t2, c]
+            if c3 < 0:
+                break
+            g = G0 - _c(C, nodes, t2, c3)
+            if g <= eps:
+                break
+            c4 = _step(t, pos, n, c3, d0)
+            if c3 == t1 or c3 == nxt or c4 == t1:
+                continue
+            n3 = _keep(a3, v3, n3, alt[0], g + _c(C, nodes, c3, c4), c3, c4)
+        for i3 in range(n3):
+            t3, t4 = a3[i3, 0], a3[i3, 1]
+            n5 = 0
+            for c in range(cand.shape[1]):
+                c5 = cand[t4, c]
+                if c5 < 0:
+                    break
+                g = v3[i3] - _c(C, nodes, t4, c5)
+                if g <= eps:
+                    break
+                if c5 == t3 or not _on_path(pos, n, t2, c5, t3, d0):
+                    continue
+                for side in (1, -1):  # t6 after t5 (the segments swap) or before (both reverse)
+                    if side == -1 and c5 == t2:
+                        continue
+                    c6 = _step(t, pos, n, c5, side * d0)
+                    n5 = _keep(a5, v5, n5, alt[1], g + _c(C, nodes, c5, c6), c5, c6)
+            for i5 in range(n5):
+                mv[m, 0], mv[m, 1], mv[m, 2], mv[m, 3] = d0, t2, t3, t4
+                mv[m, 4], mv[m, 5] = a5[i5, 0], a5[i5, 1]
+                mg[m] = v5[i5]
+                m += 1
+    return m
+
+
+@njit(cache=True)
+def _alt_apply(t1, mv, t, pos, n, touched, ed, af):
+    """Make the move ``mv`` of :func:`_alt_choices`, recording its edges (``ed``, ``touched``,
+    as two steps of :func:`_lk_move`) and its reversals (``af``); returns how many reversals."""
+    d0, t2, t3, t4, t5, t6 = mv[0], mv[1], mv[2], mv[3], mv[4], mv[5]
+    if _step(t, pos, n, t5, d0) == t6:  # t1 [t2..t5] [t6..t3] t4 -> t1 [t6..t3] [t2..t5] t4
+        _flip(t, pos, n, t2, t3, d0, af, 0)
+        _flip(t, pos, n, t3, t6, _toward(t, pos, n, t1, t3), af, 1)
+        _flip(t, pos, n, t5, t2, _toward(t, pos, n, t3, t5), af, 2)
+        nr = 3
+    else:  # t1 [t2..t6] [t5..t3] t4 -> t1 [t6..t2] [t3..t5] t4
+        _flip(t, pos, n, t2, t6, d0, af, 0)
+        _flip(t, pos, n, t5, t3, _toward(t, pos, n, t2, t5), af, 1)
+        nr = 2
+    ed[0, 0], ed[0, 1] = t1, t2  # removed, added, removed, added, removed
+    ed[1, 0], ed[1, 1] = t2, t3
+    ed[2, 0], ed[2, 1] = t3, t4
+    ed[3, 0], ed[3, 1] = t4, t5
+    ed[4, 0], ed[4, 1] = t5, t6
+    touched[0], touched[1], touched[2] = t1, t2, t3
+    touched[3], touched[4], touched[5] = t4, t5, t6
+    return nr
 
 
 @njit(cache=True)
 def lk_descent(
-    t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth, eps
-):
+    t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth, eps,
+    aw, alt, cbreadth,
+):  # fmt: skip
     """LK moves until no queued node (don't-look bits ``active``, FIFO ``queue`` with head and
-    count ``qs``) starts one; returns the total gain."""
+    count ``qs``) starts one; returns the total gain. From a node where neither direction's
+    move gains, the moves of :func:`_alt_choices` are tried in turn (unless ``alt[0]`` is 0),
+    each going on as :func:`_lk_move` with ``cbreadth`` from its closing edge ``t6-t1``.
+
+    All of a node's tries go through one call of :func:`_lk_move`: it is inlined, and a second
+    call would double the kernel's compile time."""
     n = t.shape[0]
     total = 0.0
+    mv, mg, af = aw[4], aw[5], aw[6]
     while qs[1] > 0:
         t1 = queue[qs[0]]
         qs[0] = (qs[0] + 1) % n
         qs[1] -= 1
         active[t1] = False
-        for d0 in (1, -1):
+        j, m = -2, 0  # j < 0: LK's move in direction +1, then -1; j >= 0: alternate move j
+        nr, closing = 0, 0.0
+        while j < m:
+            if j < 0:
+                d0 = 1 if j == -2 else -1
+                G0, f0, b0, bd = _c(C, nodes, t1, _step(t, pos, n, t1, d0)), 0, eps, breadth
+            else:
+                nr = _alt_apply(t1, mv[j], t, pos, n, touched, ed, af)
+                t6 = mv[j, 5]
+                closing = mg[j] - _c(C, nodes, t6, t1)
+                d0 = _toward(t, pos, n, t1, t6)
+                G0, f0, b0, bd = mg[j], 2, max(eps, closing), cbreadth
             gain, nt = _lk_move(
-                t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, breadth, max_depth, eps
-            )
+                t1, d0, t, pos, n, C, nodes, cand, flips, touched, ed, ws, bd, max_depth - f0,
+                eps, G0, f0, b0,
+            )  # fmt: skip
+            if j >= 0 and gain <= 0.0 and closing > eps:
+                gain, nt = closing, 6
             if gain > 0.0:
                 total += gain
                 for i in range(nt):
@@ -286,6 +442,12 @@ def lk_descent(
                         queue[(qs[0] + qs[1]) % n] = v
                         qs[1] += 1
                 break
+            if j >= 0:
+                for f in range(nr - 1, -1, -1):
+                    _reverse(t, pos, n, af[f, 0], af[f, 1])
+            j += 1
+            if j == 0 and alt[0] > 0:
+                m = _alt_choices(t1, t, pos, n, C, nodes, cand, alt, aw, eps)
     return total
 
 
@@ -335,7 +497,9 @@ def _walk_kick(t, pos, n, cand, walk):
 
 
 @njit(cache=True)
-def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work):
+def chained_lk(
+    t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work, alt, cbreadth
+):
     """``n_kicks`` kicks of chained LK on the tour ``t`` (a local optimum or not: a first LK
     descent from every node runs when ``work[0]`` holds no cost yet, ``NaN``); ``work`` keeps the
     current cost between calls. Returns the tour's cost; the tour never gets costlier."""
@@ -348,12 +512,13 @@ def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, 
     ed = np.zeros((2 * max_depth + 2, 2), dtype=np.int64)
     ws = _scratch(breadth.shape[0], cand.shape[1])
     touched = np.zeros(2 * max_depth + 2, dtype=np.int64)
+    aw = _alt_scratch(max(1, alt.max()))
     if np.isnan(work[0]):
         for p in range(n):
             _push(t[p], active, queue, qs, n)
         lk_descent(
             t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth,
-            eps,
+            eps, aw, alt, cbreadth,
         )  # fmt: skip
         work[0] = tour_cost(t, C, nodes)
     cur = work[0]
@@ -395,7 +560,7 @@ def chained_lk(t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, 
             _push(v, active, queue, qs, n)
         gain = lk_descent(
             t, pos, C, nodes, cand, active, queue, qs, flips, touched, ed, ws, breadth, max_depth,
-            eps,
+            eps, aw, alt, cbreadth,
         )  # fmt: skip
         new = cur + delta - gain
         if new <= cur:  # keep it (and bring the backup up to date)

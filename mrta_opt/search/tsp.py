@@ -60,6 +60,10 @@ ALPHA_SHARE = 0.25
 ALPHA_MIN_STEPS = 50
 #: alternatives tried for an LK move's first steps (backtracking), one at the deeper ones
 BREADTH = (5, 3)
+#: alternatives tried for the ``t3`` and the ``(t5, t6)`` of LK's alternate first step (a 3-opt
+#: move, tried from a node where no LK move gains; ``(0, 0)``: none), and for each step after it
+ALT_BREADTH = (4, 3)
+ALT_CONTINUE = (1,)
 #: flips at most in one LK move
 MAX_DEPTH = 50
 #: random steps on the candidate graph from a kick's first node to each of its other two
@@ -158,6 +162,7 @@ class TourImprover:
         cost = K.chained_lk(
             self.t, self.pos, self.cost, self.nodes, self.cand, int(kicks), int(seed), WALK,
             np.array(BREADTH, dtype=np.int64), MAX_DEPTH, self.eps, self.work,
+            np.array(ALT_BREADTH, dtype=np.int64), np.array(ALT_CONTINUE, dtype=np.int64),
         )  # fmt: skip
         return float(cost)
 

@@ -363,3 +363,80 @@ def test_polish_moves_sites_between_routes_when_jointly_allows(monkeypatch):
     assert sorted(sorted(r) for r in joint) == [list(range(1, 21)), list(range(21, 41))]
     total = sum(tour_cost(inst.cost, 0, r) for r in joint)
     assert total < sum(tour_cost(inst.cost, 0, r) for r in alone) - 50
+
+
+def nearest(cost: np.ndarray, k: int) -> np.ndarray:
+    n = cost.shape[0]
+    return np.argsort(cost + np.diag(np.full(n, np.inf)), axis=1)[:, :k].astype(np.int64)
+
+
+def descend(cost: np.ndarray, tour: np.ndarray, alt, k: int) -> tuple[np.ndarray, float]:
+    """LK descents from every node of ``tour`` (candidates: the ``k`` nearest) until one gains
+    nothing: the last one tried every move from every node of the final tour."""
+    n = cost.shape[0]
+    cost = np.ascontiguousarray(cost).view()
+    cost.setflags(write=False)
+    nodes = np.arange(n, dtype=np.int64)
+    cand = nearest(cost, k)
+    t = np.array(tour, dtype=np.int64)
+    pos = np.empty(n, dtype=np.int64)
+    pos[t] = np.arange(n)
+    work = np.full(1, np.nan)
+    last = np.inf
+    while True:
+        work[0] = np.nan
+        got = tsp.K.chained_lk(
+            t, pos, cost, nodes, cand, 0, 0, tsp.WALK, np.array(tsp.BREADTH, dtype=np.int64),
+            tsp.MAX_DEPTH, 1e-9, work, np.array(alt, dtype=np.int64),
+            np.array(tsp.ALT_CONTINUE, dtype=np.int64),
+        )  # fmt: skip
+        assert sorted(t) == list(range(n)) and all(t[pos] == np.arange(n))
+        assert got == pytest.approx(float(cost[t, np.roll(t, -1)].sum()), abs=1e-9)
+        if got >= last - 1e-9:
+            return t, got
+        last = got
+
+
+def alternate_gains(cost: np.ndarray, t: np.ndarray, cand: np.ndarray) -> list[float]:
+    """The gains of every improving move of the alternate first step's kind on the cycle
+    ``t``, by enumeration: from ``t1`` in either direction, remove ``t1-t2``, add ``t2-t3``
+    (``t3`` two or more steps on, at a gain), remove ``t3-t4`` with ``t4`` after ``t3``, add
+    ``t4-t5`` (``t5`` between ``t2`` and ``t3``, at a gain), remove ``t5-t6`` (a neighbour of
+    ``t5`` there) and close with ``t6-t1``; ``t3`` among ``t2``'s candidates ``cand``, ``t5``
+    among ``t4``'s."""
+    n = len(t)
+    out = []
+    for p in range(n):
+        for d in (1, -1):
+            s = [int(t[(p + d * i) % n]) for i in range(n)]
+            t1, t2 = s[0], s[1]
+            for i3 in range(3, n - 1):
+                t3, t4 = s[i3], s[i3 + 1]
+                g1 = cost[t1, t2] - cost[t2, t3]
+                if g1 <= 1e-9 or t3 not in cand[t2]:
+                    continue
+                for i5 in range(1, i3):
+                    t5 = s[i5]
+                    g2 = g1 + cost[t3, t4] - cost[t4, t5]
+                    if g2 <= 1e-9 or t5 not in cand[t4]:
+                        continue
+                    for i6 in (i5 - 1, i5 + 1):
+                        if 1 <= i6 <= i3:
+                            t6 = s[i6]
+                            gain = g2 + cost[t5, t6] - cost[t6, t1]
+                            if gain > 1e-7:
+                                out.append(gain)
+    return out
+
+
+def test_the_alternate_first_step_leaves_no_such_move_and_finds_what_flips_miss():
+    missed = 0
+    for seed in range(12):
+        cost = euclidean(30, seed)
+        start = np.random.default_rng(seed).permutation(30)
+        t, _ = descend(cost, start, (0, 0), 8)
+        missed += bool(alternate_gains(cost, t, nearest(cost, 8)))
+        t, _ = descend(cost, start, (30, 30), 8)
+        assert alternate_gains(cost, t, nearest(cost, 8)) == []
+    # LK's flips alone leave such moves on some of these local optima (2 of the 12)
+    assert missed >= 1
