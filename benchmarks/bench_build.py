@@ -3,6 +3,10 @@
 Protocol
     * Sizes ``--sites`` (default 9,999 and 999 sites, depot added: n = 10,000 and 1,000 nodes);
       ``--small``: 1,999 sites. Uniform points in [0, 100]^2, seed 0, 20 robots, no budget.
+    * ``first``: the first build of that size in the process (untimed before), once. At the
+      first size it includes the operating system's first supply of that much memory (page
+      faults, huge pages), which a build in a fresh process pays and the repeats below do not:
+      allocating 10,000² floats took 0.06-0.96 s the first time in a process here, 0.05 s after.
     * Timed, median of ``--repeats`` (default 3), each path in turn in the same run:
         - ``generate``: :func:`mrta_opt.generate.paper_instance` (points, the EXACT_2D matrix,
           the Instance and its checks);
@@ -56,7 +60,11 @@ def row(sites: int, repeats: int) -> None:
     generate = partial(paper_instance, sites=sites, robots=20, budget=None, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"u{n}.vrp"
-        write(generate(), path)
+        t = time.perf_counter()
+        first = generate()
+        t_first = time.perf_counter() - t
+        write(first, path)
+        first = None
         t_gen, inst = median_time(generate, repeats)
         t_read, read = median_time(partial(mrta_opt.load_instance, path), repeats)
     if not np.array_equal(read.cost, inst.cost):
@@ -69,11 +77,16 @@ def row(sites: int, repeats: int) -> None:
         raise SystemExit(f"{n} nodes: the matrix is {err:.3g} from cdist's")
     if n == TARGET_NODES:
         worst = max(t_gen, t_read)
-        verdict = f"{'met' if worst <= TARGET_S else 'missed'} (<= {TARGET_S:.0f} s)"
+        if worst > TARGET_S:
+            verdict = f"missed (<= {TARGET_S:.0f} s)"
+        elif t_first > TARGET_S:
+            verdict = f"met after the first build, missed by it (<= {TARGET_S:.0f} s)"
+        else:
+            verdict = f"met, the first build too (<= {TARGET_S:.0f} s)"
     else:
         verdict = "-"
     print(
-        f"{n:>7}{t_gen:>12.3f}{t_read:>9.3f}{t_floor:>9.3f}{t_cdist:>9.3f}"
+        f"{n:>7}{t_first:>9.3f}{t_gen:>12.3f}{t_read:>9.3f}{t_floor:>9.3f}{t_cdist:>9.3f}"
         f"{t_gen / t_floor:>11.1f}{t_read / t_floor:>12.1f}  {verdict}"
     )
 
@@ -87,7 +100,7 @@ def main() -> None:
     sizes = [1999] if args.small else args.sites
 
     print(
-        f"{'nodes':>7}{'generate s':>12}{'read s':>9}{'floor s':>9}{'cdist s':>9}"
+        f"{'nodes':>7}{'first s':>9}{'generate s':>12}{'read s':>9}{'floor s':>9}{'cdist s':>9}"
         f"{'gen/floor':>11}{'read/floor':>12}  target"
     )
     for sites in sizes:
