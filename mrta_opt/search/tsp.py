@@ -8,10 +8,11 @@ puts 993 sites on one robot, and the whole gap to LKH-3 was that route's order.
 a route's sites and its service time, so a shorter route is still within its budget and
 serves the same sensors: the move is feasible whatever the instance asks, and it never
 lengthens a route, so neither objective gets worse. A route of :data:`MERGE_SITES` to
-:data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs of chained LK, and then the best tour
-in the union of their edges (:func:`merge_tours`, tour merging). Each node's candidates are
-its 8 alpha-nearest nodes, as in LKH (:func:`_candidates`; above :data:`ALPHA_MAX_SITES` sites
-among its 16 nearest, from an ascent on the graph of those).
+:data:`MERGE_MAX_SITES` sites gets :data:`MERGE_LINES` runs of chained LK, one from the route's
+order and the others from random orders of its sites (:data:`MERGE_FROM_RANDOM`), and then the
+best tour in the union of their edges (:func:`merge_tours`, tour merging). Each node's
+candidates are its 8 alpha-nearest nodes, as in LKH (:func:`_candidates`; above
+:data:`ALPHA_MAX_SITES` sites among its 16 nearest, from an ascent on the graph of those).
 
 Where no budget, sensor, start or robot's own cost tells the robots apart and the sum is the
 objective (:func:`jointly`), :func:`polish` ends with chained LK on all routes as one tour
@@ -78,6 +79,10 @@ MERGE_SITES = 200
 MERGE_MAX_SITES = 2000
 #: the chained-LK runs (lines) of such a route, each from the route's order with its own seed
 MERGE_LINES = 4
+#: whether the runs after the first start from random orders of the route's sites (the first
+#: from the route's own order): their tours differ more, and the merge finds more in the union
+#: of their edges (993-site routes of 1,000 x 8, 3.5 s: 0.028% over LKH's tour against 0.065%)
+MERGE_FROM_RANDOM = True
 #: the share of such a route's time kept for the merge (its MIP: 0.1-0.3 s at 1,000 sites)
 MERGE_SHARE = 0.15
 #: the share of :func:`polish`'s time for chained LK on all routes as one tour, where
@@ -252,8 +257,10 @@ def improve_routes(
     ``stop()`` (a clock) allows. A route never gets costlier; routes of fewer than three sites,
     and routes whose costs are not symmetric, come back as they were. A route of
     :data:`MERGE_SITES` to :data:`MERGE_MAX_SITES` sites gets ``runs`` runs (1: no merging) that
-    share its kicks or its time (less :data:`MERGE_SHARE` of it), then :func:`merge_tours`, then,
-    under a clock, chained LK from the merged tour in whatever time the merge left."""
+    share its kicks or its time (less :data:`MERGE_SHARE` of it), the first from the route's
+    order and the others, if :data:`MERGE_FROM_RANDOM` and the route holds no copy of the depot,
+    from random orders of its sites (seeded by ``seed``); then :func:`merge_tours`, then, under a
+    clock, chained LK from the merged tour in whatever time the merge left."""
     if kicks is None and seconds is None:
         raise ValueError("improve_routes: give kicks or seconds")
     out = [list(r) for r in routes]
@@ -285,6 +292,10 @@ def improve_routes(
         ]
         if not imps[0].symmetric:
             continue
+        if MERGE_FROM_RANDOM and depot not in routes[k]:
+            rng = np.random.default_rng([seed % 2**32, k])
+            for imp in imps[1:]:
+                imp.start([routes[k][i] for i in rng.permutation(size)])
         for imp in imps:
             imp.run(0)
         # each line's kicks; the lines take turns, a chunk at a time

@@ -117,7 +117,9 @@ def test_a_long_route_is_merged_and_never_costlier(monkeypatch):
 
     def spy(cost, nodes, tours, limit):
         out = real(cost, nodes, tours, limit)
-        seen.append((len(tours), [cost_of(cost, nodes, nodes[t[1:]].tolist()) for t in tours], out))
+        # each tour's cost as the cycle it is (its array need not start at the depot)
+        cyclic = [float(cost[nodes[t], nodes[np.roll(t, -1)]].sum()) for t in tours]
+        seen.append((len(tours), cyclic, out))
         return out
 
     monkeypatch.setattr(tsp, "merge_tours", spy)

@@ -440,3 +440,36 @@ def test_the_alternate_first_step_leaves_no_such_move_and_finds_what_flips_miss(
         assert alternate_gains(cost, t, nearest(cost, 8)) == []
     # LK's flips alone leave such moves on some of these local optima (2 of the 12)
     assert missed >= 1
+
+
+def test_the_merged_runs_after_the_first_start_from_random_orders(monkeypatch):
+    cost = euclidean(tsp.MERGE_SITES + 41, 5)
+    route = list(range(1, tsp.MERGE_SITES + 41))
+    starts = []
+    real = TourImprover.start
+
+    def spy(self, order):
+        starts.append(list(order))
+        real(self, order)
+
+    monkeypatch.setattr(TourImprover, "start", spy)
+    out = improve_routes([cost], [route], 0, kicks=[100], seed=3)[0]
+    assert sorted(out) == route and tour_cost(cost, 0, out) < tour_cost(cost, 0, route)
+    randoms = list(starts)
+    assert len(randoms) == tsp.MERGE_LINES - 1
+    assert all(sorted(s) == route and s != route for s in randoms)
+    assert len({tuple(s) for s in randoms}) == len(randoms)
+    # seeded: the same starts again
+    starts.clear()
+    improve_routes([cost], [route], 0, kicks=[100], seed=3)
+    assert starts == randoms
+    # a giant tour through copies of the depot keeps its order (a random one could join two)
+    starts.clear()
+    giant = route[:120] + [0] + route[120:]
+    improve_routes([cost], [giant], 0, kicks=[100], seed=3)
+    assert starts == []
+    # and without MERGE_FROM_RANDOM every run starts from the route's order
+    monkeypatch.setattr(tsp, "MERGE_FROM_RANDOM", False)
+    starts.clear()
+    improve_routes([cost], [route], 0, kicks=[100], seed=3)
+    assert starts == []
