@@ -77,7 +77,7 @@ MERGE_SITES = 200
 #: above this many sites a route keeps one run: at 10,000 x 20 (one route of 9,981 sites, 30 s)
 #: four runs of a quarter of the time each were weaker, and their merge took 3.7 s for no gain
 MERGE_MAX_SITES = 2000
-#: the chained-LK runs (lines) of such a route, each from the route's order with its own seed
+#: the chained-LK runs (lines) of such a route, each with its own seed
 MERGE_LINES = 4
 #: whether the runs after the first start from random orders of the route's sites (the first
 #: from the route's own order): their tours differ more, and the merge finds more in the union
