@@ -102,14 +102,19 @@ def _budget(text: str) -> float | list[float]:
     return values[0] if len(values) == 1 else values
 
 
+#: bare words read as Python's constants in any case (``-O warm_start=none``), as the sweep's
+#: ``none`` budgets are
+_WORDS = {"none": None, "true": True, "false": False}
+
+
 def _option(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"option: expected KEY=VALUE, got {text!r}")
     try:
         value = ast.literal_eval(raw)
-    except (ValueError, SyntaxError):
-        value = raw  # a bare word such as cbc or three_index
+    except (ValueError, SyntaxError):  # a bare word such as cbc or three_index
+        value = _WORDS.get(raw.strip().lower(), raw)
     return key.replace("-", "_"), value
 
 
@@ -184,7 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a solver option (repeatable; `mrta-opt solvers NAME` lists them)",
+        help="a solver option (repeatable; `mrta-opt solvers NAME` lists them): the value a "
+        "Python literal, none/true/false in any case, or a bare word",
     )
     s.add_argument(
         "--bound-time",
@@ -338,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a solver option (repeatable; `mrta-opt solvers NAME` lists them)",
+        help="a solver option (repeatable; `mrta-opt solvers NAME` lists them): the value a "
+        "Python literal, none/true/false in any case, or a bare word",
     )
     r.add_argument(
         "--bound-time",

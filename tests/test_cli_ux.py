@@ -386,3 +386,32 @@ def test_the_json_record_repeats_the_run(tmp_path, capsys):
     assert run_cli(capsys, *args, "--output", str(again))[0] == 0
     repeat = json.loads(again.read_text())
     assert repeat["routes"] == record["routes"] and repeat["total_cost"] == record["total_cost"]
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("warm_start=none", None),
+        ("warm_start=NONE", None),
+        ("warm_start=None", None),
+        ("uncross=false", False),
+        ("uncross=True", True),
+        ("uncross=TRUE", True),
+        ("backend=cbc", "cbc"),
+        ("warm_start=nonesuch", "nonesuch"),
+        ("stall=50", 50),
+    ],
+)
+def test_an_option_reads_none_true_and_false_in_any_case(text, value):
+    from mrta_opt.cli import _option
+
+    key, got = _option(text)
+    assert key == text.partition("=")[0] and got == value and type(got) is type(value)
+
+
+def test_a_lowercase_none_turns_the_warm_start_off(capsys, tmp_path):
+    out = tmp_path / "a.json"
+    args = ["solve", PAPER, "--solver", "milp", "-O", "warm_start=none", "--time-limit", "20"]
+    assert run_cli(capsys, *args, "--output", str(out))[0] == 0
+    record = json.loads(out.read_text())
+    assert record["options"]["warm_start"] is None and record["status"] == "optimal"
