@@ -5,8 +5,11 @@ Protocol
       ``--small``: 1,999 sites. Uniform points in [0, 100]^2, seed 0, 20 robots, no budget.
     * ``first``: the first build of that size in the process (untimed before), once. At the
       first size it includes the operating system's first supply of that much memory (page
-      faults, huge pages), which a build in a fresh process pays and the repeats below do not:
-      allocating 10,000² floats took 0.06-0.96 s the first time in a process here, 0.05 s after.
+      faults), which a build in a fresh process pays and the repeats below may not: with the
+      huge pages numpy asks for, allocating 10,000² floats took 0.06-0.96 s the first time in a
+      process here, 0.05 s after. The matrix is built in plain pages
+      (:func:`mrta_opt.io.distances._fresh_matrix`), so that this first build costs what the
+      others do.
     * Timed, median of ``--repeats`` (default 3), each path in turn in the same run:
         - ``generate``: :func:`mrta_opt.generate.paper_instance` (points, the EXACT_2D matrix,
           the Instance and its checks);

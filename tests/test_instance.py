@@ -9,6 +9,7 @@ import pytest
 
 from mrta_opt import Instance, InstanceError
 from mrta_opt.generate import paper_instance
+from mrta_opt.io import distances
 from mrta_opt.io.distances import distance_matrix
 
 
@@ -66,10 +67,11 @@ def test_a_read_only_owned_matrix_is_taken_over_without_a_copy() -> None:
     assert Instance(cost=cost, n_robots=1).cost is cost
 
 
-def test_generating_an_instance_holds_one_matrix_at_its_peak() -> None:
+def test_generating_an_instance_holds_one_matrix_at_its_peak(monkeypatch) -> None:
     # 2,000 nodes: 32 MB per matrix. The generator hands its matrix over (no copy) and the checks
-    # make no n x n temporary, so the peak is one matrix and a block of rows' temporary (2**21
-    # entries, 16.8 MB), not two matrices.
+    # make no n x n temporary, so the peak is one matrix and a block of rows' temporary for each
+    # thread that fills the matrix (2**18 entries, 2.1 MB, here; up to four), not two matrices.
+    monkeypatch.setattr(distances, "_BLOCK", 1 << 18)
     sites, matrix = 1999, 8 * 2000 * 2000
     paper_instance(sites=30, robots=2, budget=None, seed=0)  # imports and caches first
     tracemalloc.start()

@@ -15,6 +15,7 @@ Distances follow TSPLIB95 exactly (see ``shared/reference/TSPLIB-NOTES.md``):
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -145,14 +146,18 @@ COORD_TYPES: dict[str, Callable[..., np.ndarray]] = {kind: _outer(kind) for kind
 the ``(len(a), len(a))`` matrix of the points ``a``, ``f(a, b)`` the ``(len(a), len(b))`` one
 (the same numbers as :data:`PAIR_TYPES` gives pair by pair)."""
 
+#: threads that fill a large matrix's blocks of rows (numpy's operations on them release the
+#: GIL): at 10,000 nodes on 2 cores, 0.48-0.55 s against 0.70-0.97 s in one thread
+_THREADS = min(4, os.cpu_count() or 1)
 _BLOCK = 1 << 21  # entries per block of rows: a few n x n temporaries would not fit at 50,000
 
 
 def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     """The ``(n, n)`` TSPLIB distance matrix of 2-D coordinates.
 
-    Built a block of rows at a time into the one result array, so it needs ``n*n*8`` bytes and
-    little more; a matrix larger than the memory available raises
+    Built a block of rows at a time into the one result array (:data:`_THREADS` threads, the
+    same numbers as one), so it needs ``n*n*8`` bytes and little more, in plain pages
+    (:func:`_fresh_matrix`); a matrix larger than the memory available raises
     :class:`~mrta_opt.errors.ResourceError` before anything is allocated.
 
     Parameters
@@ -180,17 +185,64 @@ def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
     n = coords.shape[0]
     check_matrix_memory(n, "coords")
     try:
-        dist = np.empty((n, n))
+        dist = _fresh_matrix(n)
     except MemoryError:
         raise ResourceError(
             f"coords: no memory for the {n} x {n} distance matrix ({8 * n * n / 1e9:.1f} GB)"
         ) from None
     rows = max(1, _BLOCK // max(n, 1))
-    for start in range(0, n, rows):
-        stop = min(n, start + rows)
-        func(coords[start:stop], coords, out=dist[start:stop])
+
+    def block(start: int) -> None:
+        func(coords[start : start + rows], coords, out=dist[start : start + rows])
+
+    starts = range(0, n, rows)
+    workers = min(len(starts), _THREADS)
+    if workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(block, starts))
+    else:
+        for start in starts:
+            block(start)
     np.fill_diagonal(dist, 0.0)
     return dist
+
+
+#: a matrix of this many bytes or more is allocated without numpy's huge-page request
+_PLAIN_PAGES_BYTES = 1 << 26
+
+
+def _huge_page_switch() -> Callable[[bool], bool] | None:
+    # numpy's switch for its madvise(MADV_HUGEPAGE) on large arrays (private, since 1.20)
+    for name in ("numpy._core.multiarray", "numpy.core.multiarray"):
+        try:
+            module = __import__(name, fromlist=["_set_madvise_hugepage"])
+        except ImportError:
+            continue
+        switch = getattr(module, "_set_madvise_hugepage", None)
+        if callable(switch):
+            return switch
+    return None
+
+
+def _fresh_matrix(n: int) -> np.ndarray:
+    """An uninitialised ``(n, n)`` float64 array; from 64 MB on, allocated without the huge
+    pages numpy asks the kernel for on large arrays (``madvise``). Where Linux gives huge pages
+    on request only (transparent huge pages in ``madvise`` mode, as on the machines measured
+    here), the request made the first 10,000-node matrix of a process take 0.40-1.56 s (2.0 s
+    in ``benchmarks/bench_build.py``) while the kernel compacted memory to find them, against
+    0.69-0.74 s with plain pages. Chained LK on a 10,000-site route ran as fast either way
+    (30,000 kicks: 10.5-11.9 s with huge pages, 11.0-11.8 s without). Where numpy has no such
+    switch, numpy's own allocation."""
+    switch = _huge_page_switch() if 8 * n * n >= _PLAIN_PAGES_BYTES else None
+    if switch is None:
+        return np.empty((n, n))
+    was = switch(False)
+    try:
+        return np.empty((n, n))
+    finally:
+        switch(was)
 
 
 def _triangle(n: int, upper: bool, diag: bool, by_col: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -141,7 +141,9 @@ def test_reader_hands_its_matrix_over_without_a_copy(tmp_path) -> None:
     assert zeroed.cost is not diag and not np.diagonal(zeroed.cost).any()
 
 
-def test_blocked_distance_matrix_matches_the_full_formula(monkeypatch) -> None:
+@pytest.mark.parametrize("threads", [1, 3])
+def test_blocked_distance_matrix_matches_the_full_formula(monkeypatch, threads) -> None:
+    monkeypatch.setattr(distances, "_THREADS", threads)
     rng = np.random.default_rng(3)
     coords = rng.uniform(-50, 50, (97, 2))
     geo = rng.uniform(-80, 80, (97, 2))
@@ -151,6 +153,33 @@ def test_blocked_distance_matrix_matches_the_full_formula(monkeypatch) -> None:
         np.fill_diagonal(whole, 0.0)
         monkeypatch.setattr(distances, "_BLOCK", 97 * 5)  # blocks of 5 rows, the last of 2
         assert np.array_equal(tsplib.distance_matrix(pts, kind), whole), kind
+
+
+def test_a_large_matrix_leaves_numpys_huge_page_setting_as_it_was(monkeypatch) -> None:
+    switch = distances._huge_page_switch()
+    if switch is None:
+        pytest.skip("this numpy has no huge-page switch")
+    seen = []
+
+    def spy(on: bool) -> bool:
+        seen.append(on)
+        return switch(on)
+
+    monkeypatch.setattr(distances, "_huge_page_switch", lambda: spy)
+    pts = np.random.default_rng(0).uniform(0, 100, (3000, 2))  # 72 MB: plain pages
+    for setting in (True, False):
+        before = switch(setting)
+        try:
+            seen.clear()
+            cost = tsplib.distance_matrix(pts, "EXACT_2D")
+            assert seen == [False, setting] and switch(setting) is setting
+        finally:
+            switch(before)
+    dx, dy = pts[0] - pts[1]
+    assert cost[0, 1] == math.sqrt(dx * dx + dy * dy)
+    seen.clear()
+    tsplib.distance_matrix(pts[:100], "EXACT_2D")  # small: numpy's own allocation
+    assert seen == []
 
 
 def test_coordinate_distances_are_tsplib_formulas() -> None:
