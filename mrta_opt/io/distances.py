@@ -15,7 +15,9 @@ Distances follow TSPLIB95 exactly (see ``shared/reference/TSPLIB-NOTES.md``):
 
 from __future__ import annotations
 
+import importlib
 import os
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -211,13 +213,14 @@ def distance_matrix(coords: np.ndarray, edge_weight_type: str) -> np.ndarray:
 
 #: a matrix of this many bytes or more is allocated without numpy's huge-page request
 _PLAIN_PAGES_BYTES = 1 << 26
+_SWITCH_LOCK = threading.Lock()
 
 
 def _huge_page_switch() -> Callable[[bool], bool] | None:
     # numpy's switch for its madvise(MADV_HUGEPAGE) on large arrays (private, since 1.20)
     for name in ("numpy._core.multiarray", "numpy.core.multiarray"):
         try:
-            module = __import__(name, fromlist=["_set_madvise_hugepage"])
+            module = importlib.import_module(name)
         except ImportError:
             continue
         switch = getattr(module, "_set_madvise_hugepage", None)
@@ -232,17 +235,18 @@ def _fresh_matrix(n: int) -> np.ndarray:
     on request only (transparent huge pages in ``madvise`` mode, as on the machines measured
     here), the request made the first 10,000-node matrix of a process take 0.40-1.56 s (2.0 s
     in ``benchmarks/bench_build.py``) while the kernel compacted memory to find them, against
-    0.69-0.74 s with plain pages. Chained LK on a 10,000-site route ran as fast either way
-    (30,000 kicks: 10.5-11.9 s with huge pages, 11.0-11.8 s without). Where numpy has no such
-    switch, numpy's own allocation."""
+    0.69-0.97 s with plain pages (one thread). Chained LK on a 10,000-site route ran as fast
+    either way (30,000 kicks: 10.5-11.9 s with huge pages, 11.0-11.8 s without). Where numpy
+    has no such switch, numpy's own allocation."""
     switch = _huge_page_switch() if 8 * n * n >= _PLAIN_PAGES_BYTES else None
     if switch is None:
         return np.empty((n, n))
-    was = switch(False)
-    try:
-        return np.empty((n, n))
-    finally:
-        switch(was)
+    with _SWITCH_LOCK:  # two builds in two threads must not leave the switch off
+        was = switch(False)
+        try:
+            return np.empty((n, n))  # no page touched yet: the lock is held for microseconds
+        finally:
+            switch(was)
 
 
 def _triangle(n: int, upper: bool, diag: bool, by_col: bool) -> tuple[np.ndarray, np.ndarray]:
