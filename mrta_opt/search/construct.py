@@ -10,6 +10,7 @@ robot, the depot left out.
 * :func:`assign_to_budgets`: longest routes to the largest budgets.
 * :func:`repair_budgets`: sites move out of over-budget routes by cheapest feasible insertion.
 * :func:`fill_idle_robots`: a robot without a site takes the one that costs least to move.
+* :func:`dissolve_route`: a route's sites go to the other routes by cheapest feasible insertion.
 * :func:`greedy_routes`, :func:`greedy_plan`: the nearest-task greedy (the ``greedy`` solver,
   and a start for the peers), by the rule of the instance's objective:
 
@@ -179,6 +180,51 @@ def fill_idle_robots(
             m for m in (message, f"{moved} idle robot(s) given a site of another's") if m
         )
     return routes, message
+
+
+def dissolve_route(instance: Instance, routes: list[list[int]], r: int) -> list[list[int]] | None:
+    """``routes`` with robot ``r``'s sites moved to the other robots', one by one in route
+    order, each to its cheapest insertion (in the receiving robot's costs) that keeps that
+    route within its budget, on a robot that may serve it; the sites that fit nowhere stay on
+    ``r`` in their order, and an emptied ``r`` takes a site again where every robot must be
+    used (:func:`fill_idle_robots`). Returns ``None`` if no site moved, if ``r``'s remaining
+    route exceeds its budget (costs off the triangle inequality), or if ``r`` can take no site.
+
+    A plan whose budgets bind can be a local optimum of every move between two routes while a
+    cheaper plan serves the same sites with one long route fewer (min-sum optima with every
+    robot used often keep a robot on one site near the depot): getting there takes the whole
+    route's sites moved at once, which this does (``cluster-ls`` restarts from it).
+    """
+    out = [list(route) for route in routes]
+    depot = instance.depot
+    kept: list[int] = []
+    lengths = [instance.route_length(route, q) for q, route in enumerate(out)]
+    for site in out[r]:
+        best = None
+        for q, target in enumerate(out):
+            if q == r or not instance.may_serve(q, site):
+                continue
+            tour = np.array([depot, *target, depot])
+            cost, length = instance.costs_of(q), instance.lengths_of(q)
+            add = cost[tour[:-1], site] + cost[site, tour[1:]] - cost[tour[:-1], tour[1:]]
+            grow = length[tour[:-1], site] + length[site, tour[1:]] - length[tour[:-1], tour[1:]]
+            add = np.where(instance.fits(lengths[q] + grow, q), add, np.inf)
+            at = int(np.argmin(add))
+            if np.isfinite(add[at]) and (best is None or add[at] < best[0]):
+                best = (float(add[at]), q, at, float(grow[at]))
+        if best is None:
+            kept.append(site)
+            continue
+        _, q, at, grow_q = best
+        out[q].insert(at, site)
+        lengths[q] += grow_q
+    if len(kept) == len(out[r]):
+        return None
+    out[r] = kept
+    if not instance.fits(instance.route_length(kept, r), r):
+        return None
+    out, _ = fill_idle_robots(instance, out)
+    return out
 
 
 def greedy_plan(

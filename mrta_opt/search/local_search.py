@@ -183,8 +183,9 @@ class LocalSearch:
         self.load(routes)
 
     # -- state ----------------------------------------------------------------------------------
-    def load(self, routes: Sequence[Sequence[int]]) -> None:
-        """Replace the current solution by ``routes``."""
+    def load(self, routes: Sequence[Sequence[int]], *, keep_best: bool = False) -> None:
+        """Replace the current solution by ``routes``; ``keep_best``: :meth:`best_routes` stays
+        the best seen so far (else the search's best starts again from ``routes``)."""
         seen = np.zeros(self.instance.n_nodes, dtype=bool)
         for k, route in enumerate(routes):
             r = np.asarray(route, dtype=np.int64)
@@ -197,7 +198,8 @@ class LocalSearch:
             self.R[k, r.size + 1] = self.instance.depot
             K.refresh(k, self.st, self.dat, self.NA)
         self.dirty[:] = False
-        self._best_key: tuple[float, float] | None = None
+        if not keep_best:
+            self._best_key: tuple[float, float] | None = None
 
     @property
     def routes(self) -> list[list[int]]:

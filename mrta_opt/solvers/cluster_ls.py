@@ -23,7 +23,16 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    again; keep the round if it improves the objective, or by the simulated-annealing rule
    (temperature ``temperature`` x the mean arc cost of the start, falling linearly to 0 over
    the run; for the makespan on the change ``d longest + d total / m``), else undo it. After
-   ``restart`` rounds without a new best the search restarts from the best solution.
+   ``restart`` rounds without a new best the search restarts from the best solution. On
+   min-sum instances with a budget (and routes of more sites on average than a ruin removes),
+   the restarts, and without a time limit the stall, start from the best with one of its
+   routes dissolved into the others (``dissolve``;
+   :func:`~mrta_opt.search.construct.dissolve_route`), cheapest route first, each route once
+   per new best, then from the best as it is. Where budgets bind, a plan of four long routes
+   can be a local optimum of every move and ruin while one long route fewer and a robot on a
+   single site near the depot is cheaper: at 200 x 4 and budget 450 without a time limit
+   (instances and seeds 0-9) the plans without this were 0.77% over the best found on average
+   and up to 8.4%, with it 0.26% and 1.9% (``benchmarks/bench_budgets.py``).
 4. Chained Lin-Kernighan on every route of the best solution
    (:func:`mrta_opt.search.tsp.polish`), in its robot's own costs (symmetric ones; other routes
    keep their order), then a descent of the moves above. The moves of step 2 settle who serves
@@ -49,12 +58,13 @@ Stopping: under a time limit, the clock (and ``iterations`` if set; status ``TIM
 the clock stopped it): ruin-and-recreate until ``1 - lk_share`` of the limit (``lk_share``
 0.8 on min-sum instances without budgets, else 0.5), chained LK in the rest (shared among the
 routes by their sizes), keeping 3% of the limit for the final repair; without one,
-``iterations`` rounds (default 1000) or ``stall`` rounds without a new best, whichever comes
-first, then ``lk_kicks`` kicks of chained LK per site of a route (about 30-50 ms in all on the
-paper's 49-site instances). Under a time limit the clock is also
-read inside the start's 2-opt and budget repair, inside every descent (each few hundred moves)
-and between the crossing exchanges, so a large instance (a first descent of a second at 10,000
-sites) cannot overrun it. The kernels of a makespan or typed instance are compiled apart
+``iterations`` rounds (default 1000 a start: the first, and each restart with a route
+dissolved) or ``stall`` rounds without a new best (after the last route left to dissolve),
+whichever comes first, then ``lk_kicks`` kicks of chained LK per site of a route (about 30-50
+ms in all on the paper's 49-site instances). Under a time limit the clock is also read inside
+the start's 2-opt and budget repair, inside every descent (each few hundred moves) and between
+the crossing exchanges, so a large instance (a first descent of a second at 10,000 sites)
+cannot overrun it. The kernels of a makespan or typed instance are compiled apart
 (:func:`~mrta_opt.search.local_search.load_kernels`); loading them is not charged to the clock.
 Seeded: the same seed gives the same solution when the run stops by ``iterations`` or ``stall``;
 runs stopped by the clock may differ between runs (how many rounds fit depends on the machine).
@@ -77,6 +87,7 @@ from ..instance import Instance
 from ..objective import ROBOT_COSTS, TASK_TYPES, Objective
 from ..result import Result, Status
 from ..search.clustering import BIG_CLUSTER, load_kmeans, paper_start
+from ..search.construct import dissolve_route
 from ..search.local_search import LocalSearch, load_kernels
 from ..search.tsp import MERGE_SITES, load_merge, polish, worth_polishing
 from ..search.tsp import load_kernel as load_lk
@@ -88,6 +99,8 @@ from .registry import register
 
 #: rounds of ruin-and-recreate per call into the compiled search (the clock is read between)
 _CHUNK = 50
+#: ruin-and-recreate rounds per start without a time limit or ``iterations``
+_ROUNDS = 1000
 #: share of a time limit kept for the final crossing repair
 _RESERVE = 0.03
 #: chained LK's share of a time limit (``lk_share=None``) where a budget or the makespan is in
@@ -110,8 +123,8 @@ class ClusterLS(BaseSolver):
     Parameters
     ----------
     iterations
-        Ruin-and-recreate rounds at most (``None``: 1000 without a time limit, unbounded under
-        one).
+        Ruin-and-recreate rounds at most (``None``: 1000 a start without a time limit, the
+        first and each restart with a route dissolved; unbounded under one).
     stall
         Without a time limit, stop after this many rounds without a new best (``None``: off).
         Ignored under a time limit, which is then used in full.
@@ -139,6 +152,13 @@ class ClusterLS(BaseSolver):
         Chained-LK runs on a route of 200 to 2,000 sites, then merged: the best tour in the
         union of their edges, by a MIP (:func:`mrta_opt.search.tsp.merge_tours`; 1: one run, no
         merging).
+    dissolve
+        On min-sum instances with a budget and more sites per robot than ``remove``: restart
+        from the best solution with one of its routes dissolved into the others
+        (:func:`~mrta_opt.search.construct.dissolve_route`), once per route of each new best:
+        at the restarts under a time limit (then from the best as it is), and without one at
+        the stall, before the stall rule stops the search (``False``: restarts from the best as
+        it is).
     """
 
     iterations: int | None = None
@@ -152,6 +172,7 @@ class ClusterLS(BaseSolver):
     lk_share: float | None = None
     lk_kicks: int = 3
     merge_runs: int = 4
+    dissolve: bool = True
 
     capabilities = frozenset({"sum", "makespan", ROBOT_COSTS, TASK_TYPES})
     description = (
@@ -171,6 +192,7 @@ class ClusterLS(BaseSolver):
         check_int("lk_kicks", self.lk_kicks, 0)
         check_int("merge_runs", self.merge_runs, 1, 16)
         check_bool("uncross", self.uncross)
+        check_bool("dissolve", self.dissolve)
 
     # -- the solve ------------------------------------------------------------------------------
     def share_of_lk(self, instance: Instance) -> float:
@@ -221,23 +243,40 @@ class ClusterLS(BaseSolver):
         trace: dict[str, list] = {"start_cost": [start_value], "best_cost": [ls.objective_value]}
         ctx.report(best_cost=ls.objective_value)
 
-        total = self.iterations if (self.iterations is not None or timed) else 1000
+        total = self.iterations  # at most, in all
+        # without a time limit or ``iterations``: _ROUNDS per start (the first, and each
+        # restart with a route dissolved at the stall)
+        phase = _ROUNDS if (total is None and not timed) else None
         stall = self.stall if not timed else None
         t0 = self.temperature * arc
-        done, since_best, since_restart, chunk = 0, 0, 0, 0
+        done, since_best, since_restart, chunk, in_phase = 0, 0, 0, 0, 0
         best = ls.objective_value
         hit_clock = False
-        while (total is None or done < total) and (stall is None or since_best < stall):
+        dissolver = (
+            _Dissolver(instance) if self.dissolve and _dissolvable(instance, self.remove) else None
+        )
+        while total is None or done < total:
+            if (stall is not None and since_best >= stall) or (phase and in_phase >= phase):
+                # the stall rule: a restart from the best with a route dissolved, if one is
+                # left to try on this best, else the end
+                if dissolver is None or not dissolver.restart(
+                    ls, stop=search_over if timed else None
+                ):
+                    break
+                since_best = since_restart = in_phase = 0
             if search_over():
                 hit_clock = True
                 break
             n = _CHUNK if total is None else min(_CHUNK, total - done)
+            if phase:
+                n = min(n, phase - in_phase)
             if timed:  # temperature by elapsed time; the last chunk may overrun a little
                 frac0 = min(1.0, ctx.elapsed() / rr_limit)
                 per = ctx.elapsed() / max(1, done) if done else 0.0
                 frac1 = min(1.0, frac0 + n * per / rr_limit)
             else:
-                frac0, frac1 = done / total, (done + n) / total
+                span, at = (phase, in_phase) if phase else (total, done)
+                frac0, frac1 = at / span, (at + n) / span
             new_best, series = ls.perturb(
                 n,
                 seed=_chunk_seed(ctx.seed, chunk),
@@ -246,6 +285,7 @@ class ClusterLS(BaseSolver):
             )
             chunk += 1
             done += n
+            in_phase += n
             improved = np.flatnonzero(series < best - 1e-12 * max(1.0, best))
             if improved.size:
                 since_best = n - 1 - int(improved[-1])
@@ -256,8 +296,17 @@ class ClusterLS(BaseSolver):
                 since_best += n
                 since_restart += n
             trace["best_cost"].extend(series.tolist())
-            if self.restart is not None and since_restart >= self.restart:
-                ls.load(ls.best_routes())  # restart from the best solution
+            if improved.size and dissolver is not None:
+                dissolver.new_best()
+            if (
+                self.restart is not None
+                and since_restart >= self.restart
+                and (stall is None or since_best < stall)  # else the stall rule's turn
+            ):
+                # restart from the best solution with a route dissolved while one is left to
+                # try on this best, else from the best as it is
+                if dissolver is None or not dissolver.restart(ls, stop=search_over):
+                    ls.load(ls.best_routes())
                 since_restart = 0
         routes = ls.best_routes()
         if lk:
@@ -296,6 +345,8 @@ class ClusterLS(BaseSolver):
         ctx.report(best_cost=value)
         status = Status.TIME_LIMIT if hit_clock else Status.FEASIBLE
         notes.append(f"{done} ruin-and-recreate rounds")
+        if dissolver is not None and dissolver.count:
+            notes.append(f"{dissolver.count} restart(s) with a route dissolved")
         return Result(solution, status, trace=trace, message="; ".join(notes))
 
     def start(
@@ -326,6 +377,50 @@ class ClusterLS(BaseSolver):
             routes = ls.routes
             out, left = uncross_routes(instance, routes, stop=stop)
         return out, left
+
+
+def _dissolvable(instance: Instance, remove: int) -> bool:
+    """Whether restarts dissolve routes on ``instance``: the sum with a budget, and routes of
+    more sites on average than a ruin removes (``remove``). Without a budget the moves between
+    routes (and the one-tour step) merge routes freely; for the makespan a route fewer is no
+    gain; and where a ruin removes as many sites as a route holds, ruins empty routes already
+    (on the paper's 49 sites x 4 robots, where the search ends at the optimum as it is)."""
+    return (
+        instance.objective is Objective.SUM
+        and instance.budgeted
+        and instance.n_robots > 1
+        and instance.n_sites > remove * instance.n_robots
+    )
+
+
+class _Dissolver:
+    """The routes of the best solution left to dissolve, cheapest first, for restarts."""
+
+    def __init__(self, instance: Instance) -> None:
+        self.instance = instance
+        self.pending: list[int] | None = None
+        self.count = 0
+
+    def new_best(self) -> None:
+        self.pending = None  # a new best: each of its routes may be dissolved once
+
+    def restart(self, ls: LocalSearch, *, stop: Callable[[], bool] | None = None) -> bool:
+        """Load the best solution with its next route dissolved (the search's best kept) and
+        descend (until ``stop()``); ``False`` if no route of this best is left to dissolve."""
+        best = ls.best_routes()
+        if self.pending is None:
+            costs = self.instance.route_costs(best)
+            self.pending = sorted(
+                (q for q, route in enumerate(best) if len(route) > 1), key=costs.__getitem__
+            )
+        while self.pending:
+            routes = dissolve_route(self.instance, best, self.pending.pop(0))
+            if routes is not None:
+                ls.load(routes, keep_best=True)
+                ls.descend(stop=stop)
+                self.count += 1
+                return True
+        return False
 
 
 def _kept_why(instance: Instance) -> str:
