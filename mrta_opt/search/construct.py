@@ -77,6 +77,46 @@ def assign_to_budgets(
     return out
 
 
+def _cheapest_move_out(
+    instance: Instance, routes: list[list[int]], k: int, length_of: Callable[[int], float]
+) -> tuple[float, int, int, int] | None:
+    """:func:`repair_budgets`' step: ``(extra cost, position on k, receiving robot, position
+    there)`` of the move of a site out of route ``k`` that adds the least total cost, to a
+    robot that may serve it and has the budget for it (the first such in the order of ``k``'s
+    sites, then of the robots, then of the positions); ``None`` if there is none. A site's
+    saving is ``k``'s cost less the cost of its route without it."""
+    route = routes[k]
+    if len(route) == 1 and not instance.allow_idle:
+        return None
+    sites = np.asarray(route, dtype=np.int64)
+    here = instance.route_cost(route, k)
+    saving = np.array([here - instance.route_cost(route[:p] + route[p + 1 :], k)
+                       for p in range(len(route))])  # fmt: skip
+    extra = np.full((len(route), len(routes)), np.inf)
+    where = np.zeros((len(route), len(routes)), dtype=np.int64)
+    allowed = instance.allowed
+    for q, target in enumerate(routes):
+        if q == k:
+            continue
+        tour = np.array([instance.depot, *target, instance.depot])
+        length = instance.lengths_of(q)
+        # add[i, j]: site j inserted after position i of q's tour
+        add = (length[np.ix_(tour[:-1], sites)] + length[np.ix_(sites, tour[1:])].T
+               - length[tour[:-1], tour[1:]][:, None])  # fmt: skip
+        fits = instance.fits(length_of(q) + add, q)
+        masked = np.where(fits, add, np.inf)
+        at = np.argmin(masked, axis=0)
+        ok = fits.any(axis=0)
+        if allowed is not None:
+            ok &= allowed[q, sites]
+        extra[:, q] = np.where(ok, masked[at, np.arange(len(route))] - saving, np.inf)
+        where[:, q] = at
+    if not np.isfinite(extra).any():
+        return None
+    pos, q = divmod(int(np.argmin(extra)), len(routes))
+    return float(extra[pos, q]), pos, q, int(where[pos, q])
+
+
 def repair_budgets(
     instance: Instance, routes: list[list[int]], *, stop: Callable[[], bool] | None = None
 ) -> tuple[list[list[int]] | None, str]:
@@ -105,25 +145,7 @@ def repair_budgets(
                 f"{len(over)} route(s) still over budget)"
             )
         k = max(over, key=lambda q: length_of(q) - budgets[q])
-        best = None
-        for pos, site in enumerate(routes[k]):
-            if len(routes[k]) == 1 and not instance.allow_idle:
-                break
-            rest = routes[k][:pos] + routes[k][pos + 1 :]
-            saving = instance.route_cost(routes[k], k) - instance.route_cost(rest, k)
-            for q, target in enumerate(routes):
-                if q == k or not instance.may_serve(q, site):
-                    continue
-                length = instance.lengths_of(q)
-                tour = np.array([instance.depot, *target, instance.depot])
-                add = length[tour[:-1], site] + length[site, tour[1:]] - length[tour[:-1], tour[1:]]
-                fits = instance.fits(length_of(q) + add, q)
-                if not fits.any():
-                    continue
-                at = int(np.argmin(np.where(fits, add, np.inf)))
-                extra = float(add[at]) - saving
-                if best is None or extra < best[0]:
-                    best = (extra, pos, q, at)
+        best = _cheapest_move_out(instance, routes, k, length_of)
         if best is None:
             return None, (
                 f"budget: robot {k}'s route needs length {length_of(k):.6g} "
