@@ -219,26 +219,41 @@ def dissolve_route(instance: Instance, routes: list[list[int]], r: int) -> list[
     """
     out = [list(route) for route in routes]
     depot = instance.depot
+    limits, allowed = instance.budget_limits, instance.allowed
+    lengths = np.array([instance.route_length(route, q) for q, route in enumerate(out)])
+    tours = {q: np.array([depot, *route, depot]) for q, route in enumerate(out) if q != r}
+    groups: dict[int, list[int]] = {}  # the other robots by cost class, in robot order
+    for q in tours:
+        groups.setdefault(int(instance.robot_class[q]), []).append(q)
     kept: list[int] = []
-    lengths = [instance.route_length(route, q) for q, route in enumerate(out)]
     for site in out[r]:
-        best = None
-        for q, target in enumerate(out):
-            if q == r or not instance.may_serve(q, site):
+        best = None  # (added cost, robot, position): the least, then the first robot
+        for robots in groups.values():
+            cost, length = instance.costs_of(robots[0]), instance.lengths_of(robots[0])
+            # every leg of these robots' routes at once, route after route
+            before = np.concatenate([tours[q][:-1] for q in robots])
+            after = np.concatenate([tours[q][1:] for q in robots])
+            sizes = [len(tours[q]) - 1 for q in robots]
+            owner = np.repeat(robots, sizes)
+            add = cost[before, site] + cost[site, after] - cost[before, after]
+            grow = length[before, site] + length[site, after] - length[before, after]
+            ok = lengths[owner] + grow <= limits[owner]
+            if allowed is not None:
+                ok &= allowed[owner, site]
+            if not ok.any():
                 continue
-            tour = np.array([depot, *target, depot])
-            cost, length = instance.costs_of(q), instance.lengths_of(q)
-            add = cost[tour[:-1], site] + cost[site, tour[1:]] - cost[tour[:-1], tour[1:]]
-            grow = length[tour[:-1], site] + length[site, tour[1:]] - length[tour[:-1], tour[1:]]
-            add = np.where(instance.fits(lengths[q] + grow, q), add, np.inf)
-            at = int(np.argmin(add))
-            if np.isfinite(add[at]) and (best is None or add[at] < best[0]):
-                best = (float(add[at]), q, at, float(grow[at]))
+            masked = np.where(ok, add, np.inf)
+            i = int(np.argmin(masked))
+            q = int(owner[i])
+            if best is None or (masked[i], q) < (best[0], best[1]):
+                at = i - sum(sizes[: robots.index(q)])
+                best = (float(masked[i]), q, at, float(grow[i]))
         if best is None:
             kept.append(site)
             continue
         _, q, at, grow_q = best
         out[q].insert(at, site)
+        tours[q] = np.insert(tours[q], at + 1, site)
         lengths[q] += grow_q
     if len(kept) == len(out[r]):
         return None

@@ -28,11 +28,12 @@ types (``capabilities``: ``sum``, ``makespan``, ``robot-costs``, ``task-types``)
    the restarts, and without a time limit the stall, start from the best with one of its
    routes dissolved into the others (``dissolve``;
    :func:`~mrta_opt.search.construct.dissolve_route`), cheapest route first, each route once
-   per new best, then from the best as it is. Where budgets bind, a plan of four long routes
-   can be a local optimum of every move and ruin while one long route fewer and a robot on a
-   single site near the depot is cheaper: at 200 x 4 and budget 450 without a time limit
-   (instances and seeds 0-9) the plans without this were 0.77% over the best found on average
-   and up to 8.4%, with it 0.26% and 1.9% (``benchmarks/bench_budgets.py``).
+   per new best, then from the best as it is (under a time limit, while these restarts have
+   taken at most ``DISSOLVE_SHARE``, a quarter, of the time). Where budgets bind, a plan of
+   four long routes can be a local optimum of every move and ruin while one long route fewer
+   and a robot on a single site near the depot is cheaper: at 200 x 4 and budget 450 without a
+   time limit (instances and seeds 0-9) the plans without this were 0.77% over the best found
+   on average and up to 8.4%, with it 0.26% and 1.9% (``benchmarks/bench_budgets.py``).
 4. Chained Lin-Kernighan on every route of the best solution
    (:func:`mrta_opt.search.tsp.polish`), in its robot's own costs (symmetric ones; other routes
    keep their order), then a descent of the moves above. The moves of step 2 settle who serves
@@ -78,6 +79,7 @@ the best-known values (within 0.2%) on eil51, berlin52, eil76, rat99 with m = 2,
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -101,6 +103,9 @@ from .registry import register
 _CHUNK = 50
 #: ruin-and-recreate rounds per start without a time limit or ``iterations``
 _ROUNDS = 1000
+#: under a time limit, the largest share of the search's time that restarts with a route
+#: dissolved may take (``dissolve``)
+DISSOLVE_SHARE = 0.25
 #: share of a time limit kept for the final crossing repair
 _RESERVE = 0.03
 #: chained LK's share of a time limit (``lk_share=None``) where a budget or the makespan is in
@@ -156,7 +161,8 @@ class ClusterLS(BaseSolver):
         On min-sum instances with a budget and more sites per robot than ``remove``: restart
         from the best solution with one of its routes dissolved into the others
         (:func:`~mrta_opt.search.construct.dissolve_route`), once per route of each new best:
-        at the restarts under a time limit (then from the best as it is), and without one at
+        at the restarts under a time limit while they have taken at most
+        :data:`DISSOLVE_SHARE` of the time (then from the best as it is), and without one at
         the stall, before the stall rule stops the search (``False``: restarts from the best as
         it is).
     """
@@ -305,7 +311,11 @@ class ClusterLS(BaseSolver):
             ):
                 # restart from the best solution with a route dissolved while one is left to
                 # try on this best, else from the best as it is
-                if dissolver is None or not dissolver.restart(ls, stop=search_over):
+                if not (
+                    dissolver is not None
+                    and dissolver.affordable(ctx.elapsed())
+                    and dissolver.restart(ls, stop=search_over)
+                ):
                     ls.load(ls.best_routes())
                 since_restart = 0
         routes = ls.best_routes()
@@ -400,6 +410,13 @@ class _Dissolver:
         self.instance = instance
         self.pending: list[int] | None = None
         self.count = 0
+        self.seconds = 0.0  # spent dissolving and descending from the dissolved plans
+
+    def affordable(self, elapsed: float) -> bool:
+        """Under a time limit: whether the restarts so far took at most
+        :data:`DISSOLVE_SHARE` of the ``elapsed`` seconds (at 10,000 sites a dissolve and its
+        descent cost what a thousand rounds of ruin-and-recreate do)."""
+        return self.seconds <= DISSOLVE_SHARE * elapsed
 
     def new_best(self) -> None:
         self.pending = None  # a new best: each of its routes may be dissolved once
@@ -407,6 +424,13 @@ class _Dissolver:
     def restart(self, ls: LocalSearch, *, stop: Callable[[], bool] | None = None) -> bool:
         """Load the best solution with its next route dissolved (the search's best kept) and
         descend (until ``stop()``); ``False`` if no route of this best is left to dissolve."""
+        t0 = time.perf_counter()
+        try:
+            return self._restart(ls, stop)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def _restart(self, ls: LocalSearch, stop: Callable[[], bool] | None) -> bool:
         best = ls.best_routes()
         if self.pending is None:
             costs = self.instance.route_costs(best)

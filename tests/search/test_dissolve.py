@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import euclidean, uniform
+from helpers import euclidean, fleet_instance, uniform
 
 from mrta_opt import Instance, solve
-from mrta_opt.search.construct import dissolve_route
+from mrta_opt.search.construct import dissolve_route, fill_idle_robots
 from mrta_opt.search.local_search import LocalSearch
 from mrta_opt.solution import validate
 
@@ -99,3 +99,50 @@ def test_dissolving_is_seeded_and_never_worse_than_the_start():
     assert a.solution == b.solution and a.trace["best_cost"] == b.trace["best_cost"]
     best = np.asarray(a.trace["best_cost"])
     assert np.all(np.diff(best) <= 1e-9)
+
+
+def loop_dissolve(instance, routes, r):
+    """dissolve_route written one robot at a time (the reference)."""
+    out = [list(route) for route in routes]
+    kept, depot = [], instance.depot
+    lengths = [instance.route_length(route, q) for q, route in enumerate(out)]
+    for site in out[r]:
+        best = None
+        for q, target in enumerate(out):
+            if q == r or not instance.may_serve(q, site):
+                continue
+            tour = np.array([depot, *target, depot])
+            cost, length = instance.costs_of(q), instance.lengths_of(q)
+            add = cost[tour[:-1], site] + cost[site, tour[1:]] - cost[tour[:-1], tour[1:]]
+            grow = length[tour[:-1], site] + length[site, tour[1:]] - length[tour[:-1], tour[1:]]
+            add = np.where(instance.fits(lengths[q] + grow, q), add, np.inf)
+            at = int(np.argmin(add))
+            if np.isfinite(add[at]) and (best is None or add[at] < best[0]):
+                best = (float(add[at]), q, at, float(grow[at]))
+        if best is None:
+            kept.append(site)
+            continue
+        out[best[1]].insert(best[2], site)
+        lengths[best[1]] += best[3]
+    if len(kept) == len(out[r]):
+        return None
+    out[r] = kept
+    if not instance.fits(instance.route_length(kept, r), r):
+        return None
+    return fill_idle_robots(instance, out)[0]
+
+
+@pytest.mark.parametrize("costs", ["identical", "speeds", "matrices"])
+@pytest.mark.parametrize("types", [False, True])
+def test_dissolve_is_the_one_robot_at_a_time_loop(costs, types):
+    moved = 0
+    for seed in range(50):
+        inst = fleet_instance(seed, "sum", costs, types, max_sites=9, max_robots=4)
+        owner = np.random.default_rng(seed).integers(inst.n_robots, size=inst.n_sites)
+        routes = [[int(s) for s, o in zip(inst.sites, owner, strict=True) if o == k]
+                  for k in range(inst.n_robots)]  # fmt: skip
+        for r in range(inst.n_robots):
+            got = dissolve_route(inst, routes, r)
+            assert got == loop_dissolve(inst, routes, r), (seed, r)
+            moved += got is not None
+    assert moved > 20
