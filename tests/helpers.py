@@ -117,6 +117,18 @@ def fleet_instance(
     return base
 
 
+def random_fleets(count: int, costs: str, types: bool):
+    """``count`` small min-sum :func:`fleet_instance` draws, each with a random plan: every
+    site on a robot drawn at random (budgets and sensors not checked), as ``(instance,
+    routes)``."""
+    for seed in range(count):
+        inst = fleet_instance(seed, "sum", costs, types, max_sites=9, max_robots=4)
+        owner = np.random.default_rng(seed).integers(inst.n_robots, size=inst.n_sites)
+        sites = inst.sites.tolist()
+        yield inst, [[s for s, o in zip(sites, owner, strict=True) if o == k]
+                     for k in range(inst.n_robots)]  # fmt: skip
+
+
 def run_cli(capsys, *args):
     """``mrta-opt ARGS`` in this process: ``(exit code, stdout, stderr)``."""
     from mrta_opt.cli import main

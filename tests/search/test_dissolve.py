@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import euclidean, fleet_instance, uniform
+from helpers import euclidean, random_fleets, uniform
 
 from mrta_opt import Instance, solve
 from mrta_opt.search.construct import dissolve_route, fill_idle_robots
@@ -136,13 +136,9 @@ def loop_dissolve(instance, routes, r):
 @pytest.mark.parametrize("types", [False, True])
 def test_dissolve_is_the_one_robot_at_a_time_loop(costs, types):
     moved = 0
-    for seed in range(50):
-        inst = fleet_instance(seed, "sum", costs, types, max_sites=9, max_robots=4)
-        owner = np.random.default_rng(seed).integers(inst.n_robots, size=inst.n_sites)
-        routes = [[int(s) for s, o in zip(inst.sites, owner, strict=True) if o == k]
-                  for k in range(inst.n_robots)]  # fmt: skip
+    for inst, routes in random_fleets(50, costs, types):
         for r in range(inst.n_robots):
             got = dissolve_route(inst, routes, r)
-            assert got == loop_dissolve(inst, routes, r), (seed, r)
+            assert got == loop_dissolve(inst, routes, r), (routes, r)
             moved += got is not None
     assert moved > 20

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import fleet_instance, uniform
+from helpers import random_fleets, uniform
 
 from mrta_opt.search.construct import _cheapest_move_out, repair_budgets
 
@@ -41,17 +41,12 @@ def _lengths(instance, routes):
 @pytest.mark.parametrize("types", [False, True])
 def test_the_step_is_the_loops_on_random_fleets(costs, types):
     checked = 0
-    for seed in range(60):
-        inst = fleet_instance(seed, "sum", costs, types, max_sites=9, max_robots=4)
-        rng = np.random.default_rng(seed)
-        owner = rng.integers(inst.n_robots, size=inst.n_sites)
-        routes = [[int(s) for s, o in zip(inst.sites, owner, strict=True) if o == k]
-                  for k in range(inst.n_robots)]  # fmt: skip
+    for inst, routes in random_fleets(60, costs, types):
         for k in range(inst.n_robots):
             if not routes[k]:
                 continue
             got = _cheapest_move_out(inst, routes, k, _lengths(inst, routes))
-            assert got == loop_step(inst, routes, k), (seed, k)
+            assert got == loop_step(inst, routes, k), (routes, k)
             checked += got is not None
     assert checked > 20  # most draws have a move to compare
 
