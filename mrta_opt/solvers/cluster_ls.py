@@ -265,9 +265,7 @@ class ClusterLS(BaseSolver):
             if (stall is not None and since_best >= stall) or (phase and in_phase >= phase):
                 # the stall rule: a restart from the best with a route dissolved, if one is
                 # left to try on this best, else the end
-                if dissolver is None or not dissolver.restart(
-                    ls, stop=search_over if timed else None
-                ):
+                if dissolver is None or not dissolver.restart(ls):  # no clock: untimed
                     break
                 since_best = since_restart = in_phase = 0
             if search_over():
@@ -425,26 +423,22 @@ class _Dissolver:
         """Load the best solution with its next route dissolved (the search's best kept) and
         descend (until ``stop()``); ``False`` if no route of this best is left to dissolve."""
         t0 = time.perf_counter()
-        try:
-            return self._restart(ls, stop)
-        finally:
-            self.seconds += time.perf_counter() - t0
-
-    def _restart(self, ls: LocalSearch, stop: Callable[[], bool] | None) -> bool:
         best = ls.best_routes()
         if self.pending is None:
             costs = self.instance.route_costs(best)
             self.pending = sorted(
                 (q for q, route in enumerate(best) if len(route) > 1), key=costs.__getitem__
             )
-        while self.pending:
+        done = False
+        while self.pending and not done:
             routes = dissolve_route(self.instance, best, self.pending.pop(0))
             if routes is not None:
                 ls.load(routes, keep_best=True)
                 ls.descend(stop=stop)
                 self.count += 1
-                return True
-        return False
+                done = True
+        self.seconds += time.perf_counter() - t0
+        return done
 
 
 def _kept_why(instance: Instance) -> str:
