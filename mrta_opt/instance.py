@@ -72,6 +72,17 @@ def check_matrix_memory(n: int, where: str, per_node: float = 0.0) -> None:
     )
 
 
+def _is_symmetric(c: np.ndarray, tile: int = 512) -> bool:
+    """Whether ``c == c.T`` exactly, compared tile by tile (a whole ``c.T`` read at 10,000 nodes
+    took 1.2 s, by strides across the rows; its tiles stay in cache: 0.1 s)."""
+    n = c.shape[0]
+    for i in range(0, n, tile):
+        for j in range(i, n, tile):
+            if not np.array_equal(c[i : i + tile, j : j + tile], c[j : j + tile, i : i + tile].T):
+                return False
+    return True
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -512,7 +523,7 @@ class Instance:
     @cached_property
     def symmetric(self) -> bool:
         """True when every robot's cost matrix is symmetric."""
-        return all(bool(np.array_equal(c, c.T)) for c in self.cost_classes)
+        return all(_is_symmetric(c) for c in self.cost_classes)
 
     @cached_property
     def _index(self) -> dict[int, int]:

@@ -90,3 +90,23 @@ def test_budgeted_when_some_robot_has_a_finite_budget():
     assert not Instance(cost=cost, n_robots=2, budgets=np.inf).budgeted
     assert Instance(cost=cost, n_robots=2, budgets=5.0).budgeted
     assert Instance(cost=cost, n_robots=2, budgets=[np.inf, 5.0]).budgeted
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 512, 513, 1100])
+def test_symmetry_is_judged_tile_by_tile_over_the_whole_matrix(n):
+    from mrta_opt.instance import _is_symmetric
+
+    rng = np.random.default_rng(n)
+    a = rng.random((n, n))
+    sym = a + a.T
+    assert _is_symmetric(sym)
+    for i, j in {(n - 1, 0), (0, n - 1), (n // 2, n - 1), (n - 1, n // 3)}:
+        if i != j:
+            off = sym.copy()
+            off[i, j] += 1e-12
+            assert not _is_symmetric(off), (i, j)
+    if n > 1:
+        np.fill_diagonal(sym, 0.0)
+        assert Instance(cost=sym, n_robots=1).symmetric
+        sym[0, n - 1] += 1.0
+        assert not Instance(cost=sym, n_robots=1).symmetric

@@ -172,23 +172,31 @@ def fill_idle_robots(
     if instance.allow_idle:
         return routes, message
     moved = 0
+    depot, allowed = instance.depot, instance.allowed
     for k in range(len(routes)):
         if routes[k]:
             continue
-        best = None
+        alone = instance.costs_of(k)
+        best = None  # (added cost, robot, position): the least, then the first robot and site
         for q, route in enumerate(routes):
             if len(route) < 2:
                 continue
-            here = instance.route_cost(route, q)
-            for pos, site in enumerate(route):
-                if not instance.may_serve(k, site):
-                    continue
-                if not instance.fits(instance.route_length([site], k), k):
-                    continue
-                rest = route[:pos] + route[pos + 1 :]
-                extra = instance.route_cost([site], k) + instance.route_cost(rest, q) - here
-                if best is None or extra < best[0]:
-                    best = (extra, q, pos)
+            sites = np.asarray(route, dtype=np.int64)
+            tour = np.concatenate(([depot], sites, [depot]))
+            cost = instance.costs_of(q)
+            # what taking each site out of q's route saves, and its cost alone on k's
+            saved = cost[tour[:-2], sites] + cost[sites, tour[2:]] - cost[tour[:-2], tour[2:]]
+            single = alone[depot, sites] + alone[sites, depot]
+            ok = instance.fits(single + instance.service_times[sites], k)
+            if allowed is not None:
+                ok &= allowed[k, sites]
+            if not ok.any():
+                continue
+            extra = np.where(ok, single - saved, np.inf)
+            least = float(extra.min())
+            tie = 1e-9 * max(1.0, abs(least))  # equal sums in another order: the first
+            if best is None or least < best[0] - tie:
+                best = (least, q, int(np.argmax(extra <= least + tie)))
         if best is None:
             return None, (
                 f"robots: robot {k} got no cluster and can take no site from another robot "
@@ -218,42 +226,33 @@ def dissolve_route(instance: Instance, routes: list[list[int]], r: int) -> list[
     route's sites moved at once, which this does (``cluster-ls`` restarts from it).
     """
     out = [list(route) for route in routes]
-    depot = instance.depot
     limits, allowed = instance.budget_limits, instance.allowed
     lengths = np.array([instance.route_length(route, q) for q, route in enumerate(out)])
-    tours = {q: np.array([depot, *route, depot]) for q, route in enumerate(out) if q != r}
-    groups: dict[int, list[int]] = {}  # the other robots by cost class, in robot order
-    for q in tours:
-        groups.setdefault(int(instance.robot_class[q]), []).append(q)
+    served = bool(instance.service_times.any())  # else a length is the cost, bit for bit
+    others = [q for q in range(len(out)) if q != r]
+    groups = [_Legs(instance, robots, out, served) for robots in _classes_of(instance, others)]
     kept: list[int] = []
     for site in out[r]:
-        best = None  # (added cost, robot, position): the least, then the first robot
-        for robots in groups.values():
-            cost, length = instance.costs_of(robots[0]), instance.lengths_of(robots[0])
-            # every leg of these robots' routes at once, route after route
-            before = np.concatenate([tours[q][:-1] for q in robots])
-            after = np.concatenate([tours[q][1:] for q in robots])
-            sizes = [len(tours[q]) - 1 for q in robots]
-            owner = np.repeat(robots, sizes)
-            add = cost[before, site] + cost[site, after] - cost[before, after]
-            grow = length[before, site] + length[site, after] - length[before, after]
-            ok = lengths[owner] + grow <= limits[owner]
+        best = None  # (added cost, robot, leg, group, growth): the least, then the first robot
+        for g in groups:
+            add = g.through(g.cost, site) - g.costs
+            grow = g.through(g.length, site) - g.lengths if served else add
+            ok = lengths[g.owner] + grow <= limits[g.owner]
             if allowed is not None:
-                ok &= allowed[owner, site]
+                ok &= allowed[g.owner, site]
             if not ok.any():
                 continue
             masked = np.where(ok, add, np.inf)
             i = int(np.argmin(masked))
-            q = int(owner[i])
+            q = int(g.owner[i])
             if best is None or (masked[i], q) < (best[0], best[1]):
-                at = i - sum(sizes[: robots.index(q)])
-                best = (float(masked[i]), q, at, float(grow[i]))
+                best = (float(masked[i]), q, i, g, float(grow[i]))
         if best is None:
             kept.append(site)
             continue
-        _, q, at, grow_q = best
-        out[q].insert(at, site)
-        tours[q] = np.insert(tours[q], at + 1, site)
+        _, q, i, g, grow_q = best
+        out[q].insert(i - g.first(q), site)
+        g.insert(i, site)
         lengths[q] += grow_q
     if len(kept) == len(out[r]):
         return None
@@ -262,6 +261,59 @@ def dissolve_route(instance: Instance, routes: list[list[int]], r: int) -> list[
         return None
     out, _ = fill_idle_robots(instance, out)
     return out
+
+
+def _classes_of(instance: Instance, robots: list[int]) -> list[list[int]]:
+    """``robots`` grouped by cost class, each group in robot order."""
+    groups: dict[int, list[int]] = {}
+    for q in robots:
+        groups.setdefault(int(instance.robot_class[q]), []).append(q)
+    return list(groups.values())
+
+
+class _Legs:
+    """The legs of some robots' routes (one cost class, robots in ascending order), route after
+    route, kept up to date as sites are inserted: ``before[i] -> after[i]`` is leg ``i``, on
+    robot ``owner[i]``, at cost ``costs[i]`` and length ``lengths[i]`` (with service times)."""
+
+    def __init__(
+        self, instance: Instance, robots: list[int], routes: list[list[int]], served: bool
+    ):
+        tours = [np.array([instance.depot, *routes[q], instance.depot]) for q in robots]
+        self.before = np.concatenate([t[:-1] for t in tours])
+        self.after = np.concatenate([t[1:] for t in tours])
+        self.owner = np.repeat(robots, [len(t) - 1 for t in tours])
+        self.cost, self.length = instance.costs_of(robots[0]), instance.lengths_of(robots[0])
+        self.costs = self.cost[self.before, self.after]
+        self.served = served
+        self.lengths = self.length[self.before, self.after] if served else self.costs
+        # rows for columns: the same numbers where the matrices are symmetric, read faster
+        self.rows = bool(instance.symmetric)
+
+    def through(self, matrix: np.ndarray, site: int) -> np.ndarray:
+        """``matrix[a, site] + matrix[site, b]`` for every leg ``a -> b``."""
+        row = matrix[site]
+        into = row[self.before] if self.rows else matrix[self.before, site]
+        return into + row[self.after]
+
+    def first(self, q: int) -> int:
+        """Robot ``q``'s first leg."""
+        return int(np.searchsorted(self.owner, q))
+
+    def insert(self, i: int, site: int) -> None:
+        """``site`` into leg ``i``: ``a -> b`` becomes ``a -> site -> b``."""
+        a, b = int(self.before[i]), int(self.after[i])
+        self.before = np.insert(self.before, i + 1, site)
+        self.after[i] = site
+        self.after = np.insert(self.after, i + 1, b)
+        self.owner = np.insert(self.owner, i + 1, self.owner[i])
+        self.costs[i] = self.cost[a, site]
+        self.costs = np.insert(self.costs, i + 1, self.cost[site, b])
+        if self.served:
+            self.lengths[i] = self.length[a, site]
+            self.lengths = np.insert(self.lengths, i + 1, self.length[site, b])
+        else:
+            self.lengths = self.costs
 
 
 def greedy_plan(

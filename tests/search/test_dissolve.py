@@ -134,9 +134,13 @@ def loop_dissolve(instance, routes, r):
 
 @pytest.mark.parametrize("costs", ["identical", "speeds", "matrices"])
 @pytest.mark.parametrize("types", [False, True])
-def test_dissolve_is_the_one_robot_at_a_time_loop(costs, types):
+@pytest.mark.parametrize("service", [False, True])
+def test_dissolve_is_the_one_robot_at_a_time_loop(costs, types, service):
     moved = 0
     for inst, routes in random_fleets(50, costs, types):
+        if service:  # lengths are then the costs plus service times, a matrix of their own
+            times = np.random.default_rng(inst.n_nodes).uniform(0, 8, inst.n_nodes)
+            inst = inst.replace(service_times=times)
         for r in range(inst.n_robots):
             got = dissolve_route(inst, routes, r)
             assert got == loop_dissolve(inst, routes, r), (routes, r)
