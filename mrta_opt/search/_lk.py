@@ -23,8 +23,10 @@ edge at it changed), a kick is a double bridge (``x A B y -> x B A y``) whose th
 edges start at nodes near one another in space, each reached from the first by a random walk
 on the candidate graph, wherever they lie along the tour (the *random-walk kick* of Applegate
 et al., the default of Concorde's ``linkern``); LK repairs the tour from the kick's
-endpoints, and the result is kept if it is no costlier than before the kick, else the tour
-before the kick is restored.
+endpoints, and the result is kept if it costs at most a small threshold more than the tour
+before the kick (``accept`` times the mean edge: a walk that leaves a local optimum's basin
+with a slightly costlier tour), else the tour before the kick is restored; the best tour found
+is kept apart.
 ``np.random`` is numba's own generator, seeded by the caller.
 
 Candidates (:func:`alpha_nearest`, dense, for tours of up to a few thousand nodes, and
@@ -498,11 +500,14 @@ def _walk_kick(t, pos, n, cand, walk):
 
 @njit(cache=True)
 def chained_lk(
-    t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work, alt, cbreadth
-):
+    t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work, alt, cbreadth,
+    accept, best,
+):  # fmt: skip
     """``n_kicks`` kicks of chained LK on the tour ``t`` (a local optimum or not: a first LK
     descent from every node runs when ``work[0]`` holds no cost yet, ``NaN``); ``work`` keeps the
-    current cost between calls. Returns the tour's cost; the tour never gets costlier."""
+    current cost and the best cost between calls, ``best`` the best tour (as ``t``). A kick's
+    tour is kept if it costs at most ``accept`` times the mean edge more than the tour before
+    it (0: no costlier), else that tour is restored. Returns the best cost."""
     np.random.seed(seed)  # noqa: NPY002 (numba's generator)
     n = t.shape[0]
     active = np.zeros(n, dtype=np.bool_)
@@ -521,9 +526,12 @@ def chained_lk(
             eps, aw, alt, cbreadth,
         )  # fmt: skip
         work[0] = tour_cost(t, C, nodes)
+        work[1] = work[0]
+        best[:] = t
     cur = work[0]
     if n < 8:
-        return cur
+        return work[1]
+    slack = accept * cur / n
     bt = t.copy()
     bp = pos.copy()
     tmp = np.empty(n, dtype=np.int64)
@@ -563,15 +571,18 @@ def chained_lk(
             eps, aw, alt, cbreadth,
         )  # fmt: skip
         new = cur + delta - gain
-        if new <= cur:  # keep it (and bring the backup up to date)
+        if new <= cur + slack:  # keep it (and bring the backup up to date)
             cur = new
             bt[:] = t
             bp[:] = pos
+            if new <= work[1]:
+                work[1] = new
+                best[:] = t
         else:
             t[:] = bt
             pos[:] = bp
     work[0] = cur
-    return cur
+    return work[1]
 
 
 # -- alpha-nearness candidates (Helsgaun, 2000) ---------------------------------------------------

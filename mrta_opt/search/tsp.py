@@ -67,6 +67,12 @@ ALT_BREADTH = (4, 3)
 ALT_CONTINUE = (1,)
 #: flips at most in one LK move
 MAX_DEPTH = 50
+#: a kick's tour is kept if it costs at most this many mean edges more than the tour before it
+#: (0: no costlier, the rule of Applegate et al.); the best tour is kept apart. One run of 4 s
+#: on the 993-site routes of 1,000 x 8 (seeds 0-4, 8 runs each) ended 0.055% over LKH's tour
+#: against 0.106% with 0, which stalls after 1-2 s; whole 5 s solves, seeds 0-19 (30 a side)
+#: +0.038% against +0.049% over LKH-3; 0.2 was no better
+ACCEPT = 0.1
 #: random steps on the candidate graph from a kick's first node to each of its other two
 WALK = 50
 #: kicks per call into the kernel (the clock is read between)
@@ -140,7 +146,8 @@ class TourImprover:
             else:  # no LK, no ascent
                 cand = _nearest(self.cost, self.nodes, self.depot)
         self.cand = cand
-        self.work = np.full(1, np.nan)
+        self.work = np.full(2, np.nan)  # the current tour's cost, the best's
+        self.best = self.t.copy()
         self.seed = int(seed)
         self.kicks = 0
         scale = float(np.mean(self.cost[self.depot, self.nodes])) if n > 1 else 1.0
@@ -155,7 +162,8 @@ class TourImprover:
         self.t[0] = 0
         self.t[1:] = [where[int(v)].pop() for v in route]
         self.pos[self.t] = np.arange(self.nodes.size)
-        self.work[0] = np.nan
+        self.best[:] = self.t
+        self.work[:] = np.nan
 
     def run(self, kicks: int) -> float:
         """``kicks`` more kicks (the first call descends to an LK local optimum first); returns
@@ -168,14 +176,15 @@ class TourImprover:
             self.t, self.pos, self.cost, self.nodes, self.cand, int(kicks), int(seed), WALK,
             np.array(BREADTH, dtype=np.int64), MAX_DEPTH, self.eps, self.work,
             np.array(ALT_BREADTH, dtype=np.int64), np.array(ALT_CONTINUE, dtype=np.int64),
+            ACCEPT, self.best,
         )  # fmt: skip
         return float(cost)
 
     @property
     def route(self) -> list[int]:
-        """The route's sites in the improved order (from the depot)."""
-        p = int(self.pos[0])
-        order = np.concatenate([self.t[p + 1 :], self.t[:p]])
+        """The route's sites in the best order found (from the depot)."""
+        p = int(np.flatnonzero(self.best == 0)[0])
+        order = np.concatenate([self.best[p + 1 :], self.best[:p]])
         return self.nodes[order].tolist()
 
 
@@ -322,7 +331,7 @@ def improve_routes(
         if lines > 1 and not halted():
             limit = MERGE_LIMIT if end is None else until - time.perf_counter()
             if limit > 0.02:
-                merged = merge_tours(costs[k], imps[0].nodes, [imp.t for imp in imps], limit)
+                merged = merge_tours(costs[k], imps[0].nodes, [imp.best for imp in imps], limit)
                 if merged is not None and cost_of(merged) < cost_of(new):
                     new = merged
             if end is not None:  # the time the merge left: chained LK on from the merged tour

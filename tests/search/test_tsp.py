@@ -85,6 +85,34 @@ def test_the_kicks_keep_the_cost_exact_at_every_size(n):
         c = imp.run(200)
         assert sorted(imp.route) == start
         assert c == pytest.approx(tour_cost(cost, 0, imp.route), abs=1e-9)
+        # the walk's own tour, which may be a little costlier than the best
+        t = imp.nodes[imp.t]
+        assert imp.work[0] == pytest.approx(float(cost[t, np.roll(t, -1)].sum()), abs=1e-9)
+        assert c <= imp.work[0] + 1e-9
+
+
+def test_a_walk_keeps_a_slightly_costlier_tour_and_the_best_apart():
+    # with the threshold, some kicks leave the walk on a costlier tour than the best so far;
+    # without it (ACCEPT = 0), the walk's tour is always the best
+    cost = euclidean(300, 5)
+    imp = TourImprover(cost, list(range(1, 300)), 0, seed=1)
+    imp.run(0)
+    apart = 0
+    for _ in range(20):
+        best = imp.run(100)
+        apart += imp.work[0] > best + 1e-9
+    assert apart > 0
+    assert best == pytest.approx(tour_cost(cost, 0, imp.route), abs=1e-9)
+
+
+def test_no_threshold_is_the_walk_of_applegate_et_al(monkeypatch):
+    monkeypatch.setattr(tsp, "ACCEPT", 0.0)
+    cost = euclidean(300, 5)
+    imp = TourImprover(cost, list(range(1, 300)), 0, seed=1)
+    imp.run(0)
+    for _ in range(10):
+        best = imp.run(100)
+        assert imp.work[0] == best and np.array_equal(imp.best, imp.t)
 
 
 def test_the_depot_anywhere_and_the_route_returned_from_it():
@@ -381,15 +409,17 @@ def descend(cost: np.ndarray, tour: np.ndarray, alt, k: int) -> tuple[np.ndarray
     t = np.array(tour, dtype=np.int64)
     pos = np.empty(n, dtype=np.int64)
     pos[t] = np.arange(n)
-    work = np.full(1, np.nan)
+    work = np.full(2, np.nan)
+    best = t.copy()
     last = np.inf
     while True:
-        work[0] = np.nan
+        work[:] = np.nan
         got = tsp.K.chained_lk(
             t, pos, cost, nodes, cand, 0, 0, tsp.WALK, np.array(tsp.BREADTH, dtype=np.int64),
             tsp.MAX_DEPTH, 1e-9, work, np.array(alt, dtype=np.int64),
-            np.array(tsp.ALT_CONTINUE, dtype=np.int64),
+            np.array(tsp.ALT_CONTINUE, dtype=np.int64), tsp.ACCEPT, best,
         )  # fmt: skip
+        assert np.array_equal(best, t)  # no kicks: the descent's tour is the best
         assert sorted(t) == list(range(n)) and all(t[pos] == np.arange(n))
         assert got == pytest.approx(float(cost[t, np.roll(t, -1)].sum()), abs=1e-9)
         if got >= last - 1e-9:
