@@ -121,6 +121,31 @@ def fleet_budget_proof(instance: Instance, cost_bound: float) -> str:
     )
 
 
+#: :func:`budget_shortfall` bounds the routes with Held-Karp up to this many sites (its whole
+#: ascent took 0.03 s at 49 sites, 0.24 s at 200 and 0.93 s at 1,000 here)
+SHORTFALL_SITES = 1000
+
+
+def budget_shortfall(instance: Instance | PointInstance, time_limit: float | None = None) -> str:
+    """Why the fleet's budgets together cannot cover ``instance``, or ``""`` if that is not
+    shown: :func:`fleet_budget_proof` on the Held-Karp bound (its whole ascent: a fixed number
+    of steps, so that the answer does not depend on the machine's speed), for instances with a
+    matrix of up to :data:`SHORTFALL_SITES` sites. ``time_limit`` caps the ascent's seconds (its
+    bound is valid at every step, so a shorter ascent only proves less).
+    Solvers call it after a search that found no plan, so the work is spent only where it can
+    turn "none found" into "none exists"; the service times alone are checked before any
+    search (:func:`mrta_opt.solvers.base.infeasibility_proof`)."""
+    if (
+        not isinstance(instance, Instance)
+        or instance.n_sites > SHORTFALL_SITES
+        or not np.isfinite(instance.budget_limits).all()
+        or (time_limit is not None and time_limit <= 0)
+    ):
+        return ""
+    bound = held_karp_bound(instance, time_limit=math.inf if time_limit is None else time_limit)
+    return fleet_budget_proof(instance, bound)
+
+
 def lower_bound(
     instance: Instance,
     time_limit: float = 10.0,

@@ -21,6 +21,13 @@ def euclidean(coords, **kw) -> Instance:
     return Instance(cost=cost, coords=c, **kw)
 
 
+def stranded() -> Instance:
+    """Three sites, two robots, budget 30: each site alone fits (out and back 20), but no robot
+    can chain two of them (10 + 14.14 + 10), so there is no plan. The two budgets together (60)
+    cover the Held-Karp bound (54.14), so nothing proves that: a search fails with its reason."""
+    return euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=30)
+
+
 def uniform(n_sites: int, seed: int = 0, **kw) -> Instance:
     """Depot at the origin, ``n_sites`` sites uniform in [0, 100]^2."""
     rng = np.random.default_rng(seed)

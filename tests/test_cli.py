@@ -115,6 +115,8 @@ def test_bundled_paper_files_match_the_generator():
         (["solve", PAPER, "--robots", "0"], "robots"),
         (["solve", PAPER, "--budget", "-5"], "budget"),
         (["solve", PAPER, "--budget", "50"], "infeasible"),
+        # every site alone fits, but 2 x 290 < the Held-Karp bound 592.864: proven after the search
+        (["solve", PAPER, "--robots", "2", "--budget", "290"], "less than the 592.864"),
         (["solve", PAPER, "--solver", "nope"], "unknown solver 'nope'"),
         (["solve", PAPER, "-O", "colour=red"], "unknown option"),
         (["solve", PAPER, "--time-limit", "-1"], "time_limit"),

@@ -108,6 +108,12 @@ class BaseSolver:
     line (:func:`check_capabilities`), before anything runs; the conformance suite runs every
     solver on every combination it declares. A solver object without the attribute (a plug-in)
     is taken to support min-sum on identical robots only.
+
+    Infeasibility is judged here too, for every solver: :func:`infeasibility_proof` before
+    ``_solve`` (a site out of reach, too many robots, service times beyond the budgets), and
+    after a ``_solve`` that found no plan, the budgets against the Held-Karp bound of the
+    routes (:func:`mrta_opt.bounds.budget_shortfall`), so that "none found" becomes
+    ``INFEASIBLE`` wherever a proof is at hand.
     """
 
     name: ClassVar[str] = ""
@@ -136,6 +142,8 @@ class BaseSolver:
             result = Result(None, Status.INFEASIBLE, message=proof)
         else:
             result = self._solve(instance, ctx)
+            if result.solution is None and result.status != Status.INFEASIBLE:
+                result = _proven_infeasible(instance, result, ctx)
         result.runtime_s = ctx.elapsed()
         if ctx.history:
             result.trace.setdefault("progress", ctx.history)
@@ -209,6 +217,21 @@ def _able_solvers(instance: Instance) -> list[str]:
     return out
 
 
+def _proven_infeasible(instance: Instance, result: Result, ctx: Context) -> Result:
+    """``result`` (no plan found) as :attr:`Status.INFEASIBLE` where the budgets together are
+    shown too short (:func:`~mrta_opt.bounds.budget_shortfall`, within the time left), the
+    proof as its message; else ``result`` as it is."""
+    from ..bounds import budget_shortfall
+
+    left = None if ctx.time_limit is None else ctx.time_left()
+    proof = budget_shortfall(instance, time_limit=left)
+    if not proof:
+        return result
+    result.status = Status.INFEASIBLE
+    result.message = proof
+    return result
+
+
 def infeasibility_proof(instance: Instance) -> str:
     """A reason the instance has no solution that needs no search, or ``""``."""
     far = instance.unreachable_sites()
@@ -224,6 +247,12 @@ def infeasibility_proof(instance: Instance) -> str:
             f"budget: {far.size} site(s) (e.g. {', '.join(map(str, ids))}) are farther than any "
             f"robot's budget {instance.budgets.max():.6g} allows for a trip from the depot and "
             "back, even through other sites"
+        )
+    service = float(instance.service_times[instance.sites].sum())
+    if float(instance.budget_limits.sum()) < service:  # routes are at least their service
+        return (
+            f"budget: the robots' budgets add up to {float(instance.budgets.sum()):.6g}, less "
+            f"than the {service:.6g} of service time the sites need in all"
         )
     if not instance.allow_idle and instance.n_robots > instance.n_sites:
         return (

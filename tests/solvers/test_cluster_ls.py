@@ -7,7 +7,7 @@ import time
 
 import pytest
 from bruteforce import brute_force, random_instance
-from helpers import INSTANCES, euclidean, paper_files, uniform
+from helpers import INSTANCES, euclidean, paper_files, stranded, uniform
 
 from mrta_opt import load_instance, solve, solvers
 from mrta_opt.errors import SolverError
@@ -129,9 +129,7 @@ def test_stuck_paper_repair_falls_back_to_other_starts():
 
 
 def test_no_start_is_no_solution_with_a_reason():
-    # each site fits alone, no robot can chain two, and two robots for three sites
-    inst = euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=21)
-    res = solve(inst, solver="cluster-ls", seed=0)
+    res = solve(stranded(), solver="cluster-ls", seed=0)
     assert res.status is Status.NO_SOLUTION and "budget" in res.message
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import INSTANCES, euclidean, uniform
+from helpers import INSTANCES, stranded, uniform
 
 from mrta_opt import load_instance, solve
 from mrta_opt.errors import SolverError
@@ -106,9 +106,7 @@ def test_per_robot_budgets_and_idle_robots():
 
 
 def test_no_feasible_chromosome_is_no_solution():
-    # each site alone fits (out and back 20 <= 21) but no robot can chain two: 3 sites, 2 robots
-    inst = euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=21)
-    res = solve(inst, solver="ga", generations=5)
+    res = solve(stranded(), solver="ga", generations=5)
     assert res.status is Status.NO_SOLUTION and "budget" in res.message
 
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import INSTANCES, euclidean, uniform
+from helpers import INSTANCES, euclidean, stranded, uniform
 
 from mrta_opt import load_instance, solve
 from mrta_opt.errors import InstanceError, SolverError
@@ -131,9 +131,7 @@ def test_plain_ga_trace_has_no_cost_until_a_chromosome_is_feasible(paper_s0):
 
 
 def test_plain_ga_without_a_feasible_chromosome_is_no_solution():
-    # each site alone fits (out and back 20 <= 21) but no robot can chain two: 3 sites, 2 robots
-    inst = euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=21)
-    res = solve(inst, solver="ga", generations=5, **PLAIN)
+    res = solve(stranded(), solver="ga", generations=5, **PLAIN)
     assert res.status is Status.NO_SOLUTION and res.solution is None
     assert "budget" in res.message and "excess" in res.message
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import INSTANCES, euclidean, paper_files, uniform
+from helpers import INSTANCES, euclidean, paper_files, stranded, uniform
 
 from mrta_opt import load_instance, solve
 from mrta_opt.instance import Instance
@@ -151,10 +151,49 @@ def test_budget_no_route_can_meet_is_proven_infeasible():
 
 
 def test_greedy_reports_no_solution_when_budget_strands_sites():
-    # each site alone fits (out and back 20 <= 21), but one robot cannot chain two of them
-    inst = euclidean([[0, 0], [10, 0], [-10, 0], [0, 10]], n_robots=2, budgets=21)
-    res = solve(inst, solver="greedy")
+    res = solve(stranded(), solver="greedy")
     assert res.status is Status.NO_SOLUTION and "unserved" in res.message
+
+
+ALL_HEURISTICS = ["cluster-2opt", "greedy", "cluster-ls", "ga", "sweep"]
+
+
+def near_sites(n: int, service: float, budget: float, robots: int = 2) -> Instance:
+    """``n`` sites on a circle of radius 5 around the depot, each with ``service`` time."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pts = np.vstack([[0.0, 0.0], np.c_[5 * np.cos(a), 5 * np.sin(a)]])
+    cost = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+    service = np.r_[0.0, np.full(n, service)]
+    return Instance(cost=cost, n_robots=robots, budgets=budget, service_times=service)
+
+
+@pytest.mark.parametrize("solver", [*ALL_HEURISTICS, "milp"])
+def test_service_times_beyond_the_budgets_infeasible_before_any_search(solver):
+    # every site alone fits (10 + 50 <= 200), but the ten services need 500 > 2 x 200
+    inst = near_sites(10, service=50.0, budget=200.0)
+    res = solve(inst, solver=solver, time_limit=5)
+    assert res.status is Status.INFEASIBLE and res.solution is None, (res.status, res.message)
+    assert "add up to 400" in res.message and "500 of service time" in res.message
+    assert res.trace == {}  # no search ran
+    # with budgets that cover the service and the travel it is solved
+    assert solve(inst.with_fleet(budget=300.0), solver=solver, time_limit=5).solution
+
+
+@pytest.mark.parametrize("solver", ALL_HEURISTICS)
+def test_budgets_below_the_tour_bound_proven_infeasible_after_the_search(solver):
+    from mrta_opt.bounds import held_karp_bound
+
+    free = uniform(30, 3, n_robots=2)
+    bound = held_karp_bound(free)
+    inst = free.with_fleet(budget=0.49 * bound)  # both budgets: 0.98 of the bound
+    assert inst.unreachable_sites().size == 0  # no site alone is out of reach
+    res = solve(inst, solver=solver, seed=0, time_limit=5)
+    assert res.status is Status.INFEASIBLE and res.solution is None, (res.status, res.message)
+    assert "any plan needs" in res.message, res.message
+    # the exact answer agrees, and the budget is not absurd: the optimum without it is close
+    assert solve(inst, solver="milp", time_limit=30).status is Status.INFEASIBLE
+    best = solve(free, solver="milp", time_limit=30)
+    assert best.status is Status.OPTIMAL and best.total_cost < 1.05 * bound  # 546.04 over 528.82
 
 
 def test_idle_robots_only_when_allowed():
