@@ -609,6 +609,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
             options[key] = getattr(args, key)
     solver = solvers.make(args.solver, **options)
     solvers.base.check_time_limit(args.time_limit)  # a bad limit is bad input, before reading
+    solvers.base.check_seed(args.seed)
     _check_schedule_flags(args)
     instance = tsplib.read(
         args.instance,
@@ -810,6 +811,7 @@ def cmd_replan(args: argparse.Namespace) -> int:
         raise InputError(f"--bound-time: must be >= 0 seconds, got {args.bound_time}")
     solver = solvers.make(args.solver, **dict(args.option))
     solvers.base.check_time_limit(args.time_limit)
+    solvers.base.check_seed(args.seed)
     instance, plan = read_plan(args.plan)
     m = instance.n_robots
     for k in args.fail_robot:

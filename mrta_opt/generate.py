@@ -58,14 +58,21 @@ def default_budget(sites: int, robots: int, size: float = 100.0) -> float | None
 def uniform_points(sites: int, seed: int = 0, size: float = 100.0) -> np.ndarray:
     """The depot at the origin (row 0), then ``sites`` points drawn by
     ``numpy.random.default_rng(seed)`` uniformly in ``[0, size]^2``."""
-    return _uniform_points(sites, np.random.default_rng(seed), size)
+    return _uniform_points(sites, _rng(seed), size)
+
+
+def _rng(seed: int) -> np.random.Generator:
+    """``numpy.random.default_rng(seed)``, for a seed that is a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InstanceError(f"seed: must be a non-negative integer, got {seed!r}")
+    return np.random.default_rng(seed)
 
 
 def _uniform_points(sites: int, rng: np.random.Generator, size: float) -> np.ndarray:
     if sites < 1:
         raise InstanceError(f"sites: must be >= 1, got {sites}")
-    if not size > 0:
-        raise InstanceError(f"size: must be > 0, got {size}")
+    if not (size > 0 and math.isfinite(size)):
+        raise InstanceError(f"size: must be a finite number > 0, got {size}")
     return np.vstack([[0.0, 0.0], rng.uniform(0.0, size, size=(sites, 2))])
 
 
@@ -252,7 +259,7 @@ def paper_instance(
 ) -> Instance:
     """The paper's scenario: :func:`uniform_points` as an EXACT_2D instance with speed 1; the
     keyword-only options are :func:`fleet_fields`'."""
-    rng = np.random.default_rng(seed)
+    rng = _rng(seed)
     coords = _uniform_points(sites, rng, size)
     fields = fleet_fields(
         rng,
@@ -295,7 +302,7 @@ def write_uniform(
     objective: Objective | str | None = None,
 ) -> None:
     """Write the file of :func:`paper_instance` with these arguments, without building it."""
-    rng = np.random.default_rng(seed)
+    rng = _rng(seed)
     coords = _uniform_points(sites, rng, size)
     fields = fleet_fields(
         rng,
@@ -327,7 +334,7 @@ def grid_cells(map_path: str | os.PathLike[str], sites: int, seed: int = 0) -> n
     """The depot (row 0) and ``sites`` sites on distinct random free cells of a MovingAI map's
     largest connected region, as ``(column, row)`` rows, drawn by
     ``numpy.random.default_rng(seed)``."""
-    return _grid_cells(map_path, sites, np.random.default_rng(seed))
+    return _grid_cells(map_path, sites, _rng(seed))
 
 
 def _grid_cells(
@@ -354,7 +361,7 @@ def grid_instance(
     """:func:`grid_cells` as an instance: costs are shortest paths around the obstacles, and
     the paths are kept; the keyword-only options are :func:`fleet_fields`'."""
     free = read_map(map_path)
-    rng = np.random.default_rng(seed)
+    rng = _rng(seed)
     cells = _grid_cells(map_path, sites, rng)
     fields = fleet_fields(
         rng,
@@ -399,7 +406,7 @@ def write_grid(
     (the reader does that when the file is solved); the map is named relative to ``path``.
 
     Every cell is in the map's largest connected region, so every site can be reached."""
-    rng = np.random.default_rng(seed)
+    rng = _rng(seed)
     cells = _grid_cells(map_path, sites, rng)
     fields = fleet_fields(
         rng,

@@ -120,6 +120,7 @@ def test_bundled_paper_files_match_the_generator():
         (["solve", PAPER, "--solver", "nope"], "unknown solver 'nope'"),
         (["solve", PAPER, "-O", "colour=red"], "unknown option"),
         (["solve", PAPER, "--time-limit", "-1"], "time_limit"),
+        (["solve", PAPER, "--seed", "-1"], "seed"),  # before loading code and progress lines
         (["solve", PAPER, "--budget", "abc"], "budget"),
     ],
 )

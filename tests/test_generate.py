@@ -183,12 +183,20 @@ def test_generator_arguments_out_of_range_are_one_line(tmp_path) -> None:
         (["--robots", "0"], "robots"),
         (["--budget", "-5"], "budget"),
         (["--map", str(ROOM), "--sites", "5000"], "sites"),
+        # numpy's own errors once (exit 4, "internal error"): a negative seed, an infinite square
+        (["--seed", "-1"], "seed: must be a non-negative integer, got -1"),
+        (["--map", str(ROOM), "--seed", "-2"], "seed"),
+        (["--size", "inf"], "size: must be a finite number"),
     ]:
         proc = run_cli("generate", *args, "-o", str(tmp_path / "x.vrp"))
         assert proc.returncode == 2, (args, proc.stderr)
         assert proc.stderr.count("\n") == 1 and field in proc.stderr, proc.stderr
     with pytest.raises(InstanceError, match="sites"):
         generate.grid_cells(ROOM, 0)
+    for seed in (-1, 1.5, True, None):
+        with pytest.raises(InstanceError, match="seed"):
+            generate.paper_instance(12, 2, seed=seed)
+    assert generate.paper_instance(12, 2, seed=np.int64(5)).name == "uniform-n12-m2-s5"
 
 
 @pytest.mark.slow

@@ -133,20 +133,31 @@ class BaseSolver:
     ) -> Result:
         seed, time_limit = check_seed(seed), check_time_limit(time_limit)
         check_capabilities(self, instance)
-        loading = time.perf_counter()
-        self.prepare_for(instance)  # before the clock starts: loading code is not searching
-        load_s = time.perf_counter() - loading
-        ctx = Context(seed=seed, time_limit=time_limit, progress=progress)
+        # the checks that need no search come before loading code (an instance they refuse
+        # loads none), and their seconds count against the clock
+        checking = time.perf_counter()
         proof = infeasibility_proof(instance)
+        check_s = time.perf_counter() - checking
+        load_s = 0.0
         if proof:
             result = Result(None, Status.INFEASIBLE, message=proof)
+            result.runtime_s = check_s
         else:
+            loading = time.perf_counter()
+            self.prepare_for(instance)  # before the clock starts: loading code is not searching
+            load_s = time.perf_counter() - loading
+            ctx = Context(
+                seed=seed,
+                time_limit=time_limit,
+                progress=progress,
+                start=time.perf_counter() - check_s,
+            )
             result = self._solve(instance, ctx)
             if result.solution is None and result.status != Status.INFEASIBLE:
                 result = _proven_infeasible(instance, result, ctx)
-        result.runtime_s = ctx.elapsed()
-        if ctx.history:
-            result.trace.setdefault("progress", ctx.history)
+            result.runtime_s = ctx.elapsed()
+            if ctx.history:
+                result.trace.setdefault("progress", ctx.history)
         result.load_s = load_s
         result.solver, result.seed = self.name, seed
         return finalize(instance, result)
@@ -154,10 +165,13 @@ class BaseSolver:
     def prepare(self) -> None:
         """Load what a solve needs (heavy imports, compiled kernels) before the clock starts.
 
-        :meth:`solve` calls it first and reports the seconds it took as ``Result.load_s``, not
-        as ``runtime_s`` and not against the time limit: in a fresh process a 0.1 s search
-        must not lose its time to loading code. It runs at every solve, so it must cost
-        nothing once done (each loader remembers it has run). The base class loads nothing.
+        :meth:`solve` calls it once the instance has passed the checks that need no search
+        (:func:`infeasibility_proof`: an instance refused there loads nothing, and a solver's
+        own checks made here, such as an installed backend, do not run for it), and reports
+        the seconds it took as ``Result.load_s``, not as ``runtime_s`` and not against the
+        time limit: in a fresh process a 0.1 s search must not lose its time to loading code.
+        It runs at every solve, so it must cost nothing once done (each loader remembers it
+        has run). The base class loads nothing.
         """
 
     def prepare_for(self, instance: Instance) -> None:

@@ -79,13 +79,18 @@ def test_options_and_missing_backends():
         make("cvxpy", max_vars=0)
     with pytest.raises(SolverError, match="^backend:"):
         make("cvxpy", backend=3)
+    # the backend is checked when the solve loads its code, after the checks that need no
+    # search: an instance they refuse (here a site out of reach) is answered without loading
+    far = plan_instance(3, max_sites=4)
+    res = make("cvxpy", backend="NO_SUCH_SOLVER").solve(far)
+    assert res.status is Status.INFEASIBLE and res.load_s == 0.0, (res.status, res.message)
+    tiny = Instance(cost=np.array([[0, 1, 2], [1, 0, 1], [2, 1, 0]], float), n_robots=2)
     with pytest.raises(SolverError, match="not an installed cvxpy MILP solver"):
-        make("cvxpy", backend="NO_SUCH_SOLVER").solve(plan_instance(3, max_sites=4))
+        make("cvxpy", backend="NO_SUCH_SOLVER").solve(tiny)
     solver = make("cvxpy", max_vars=10)
     if HAVE_BACKEND:
-        inst = Instance(cost=np.array([[0, 1, 2], [1, 0, 1], [2, 1, 0]], float), n_robots=2)
         with pytest.raises(SolverError, match="max_vars"):
-            solver.solve(inst)
+            solver.solve(tiny)
 
 
 def test_declares_every_capability():
