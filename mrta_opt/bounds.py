@@ -124,14 +124,20 @@ def fleet_budget_proof(instance: Instance, cost_bound: float) -> str:
 #: :func:`budget_shortfall` bounds the routes with Held-Karp up to this many sites (its whole
 #: ascent took 0.03 s at 49 sites, 0.24 s at 200 and 0.93 s at 1,000 here)
 SHORTFALL_SITES = 1000
+#: and with the LP relaxation up to this many sites, for at most this many seconds (its cut
+#: rounds took 0.02-0.24 s on 12-49 sites here)
+SHORTFALL_LP_SITES = 100
+SHORTFALL_LP_S = 2.0
 
 
 def budget_shortfall(instance: Instance | PointInstance, time_limit: float | None = None) -> str:
     """Why the fleet's budgets together cannot cover ``instance``, or ``""`` if that is not
     shown: :func:`fleet_budget_proof` on the Held-Karp bound (its whole ascent: a fixed number
     of steps, so that the answer does not depend on the machine's speed), for instances with a
-    matrix of up to :data:`SHORTFALL_SITES` sites. ``time_limit`` caps the ascent's seconds (its
-    bound is valid at every step, so a shorter ascent only proves less).
+    matrix of up to :data:`SHORTFALL_SITES` sites, then, up to :data:`SHORTFALL_LP_SITES`
+    sites, on the LP relaxation with cuts (:func:`lp_bound`, which sees the budgets; at most
+    :data:`SHORTFALL_LP_S` seconds). ``time_limit`` caps the seconds of both (each bound is
+    valid whenever it stops, so less time only proves less).
     Solvers call it after a search that found no plan, so the work is spent only where it can
     turn "none found" into "none exists"; the service times alone are checked before any
     search (:func:`mrta_opt.solvers.base.infeasibility_proof`)."""
@@ -142,8 +148,14 @@ def budget_shortfall(instance: Instance | PointInstance, time_limit: float | Non
         or (time_limit is not None and time_limit <= 0)
     ):
         return ""
-    bound = held_karp_bound(instance, time_limit=math.inf if time_limit is None else time_limit)
-    return fleet_budget_proof(instance, bound)
+    end = time.perf_counter() + (math.inf if time_limit is None else time_limit)
+    bound = held_karp_bound(instance, time_limit=end - time.perf_counter())
+    proof = fleet_budget_proof(instance, bound)
+    left = min(SHORTFALL_LP_S, end - time.perf_counter())
+    if proof or instance.n_sites > SHORTFALL_LP_SITES or left <= 0:
+        return proof
+    # the LP sees the budgets (its cuts on sets one robot cannot tour within them)
+    return fleet_budget_proof(instance, lp_bound(min_sum_relaxation(instance), time_limit=left))
 
 
 def lower_bound(

@@ -111,8 +111,8 @@ class BaseSolver:
 
     Infeasibility is judged here too, for every solver: :func:`infeasibility_proof` before
     ``_solve`` (a site out of reach, too many robots, service times beyond the budgets), and
-    after a ``_solve`` that found no plan, the budgets against the Held-Karp bound of the
-    routes (:func:`mrta_opt.bounds.budget_shortfall`), so that "none found" becomes
+    after a ``_solve`` that found no plan, the budgets against the Held-Karp and LP bounds of
+    the routes (:func:`mrta_opt.bounds.budget_shortfall`), so that "none found" becomes
     ``INFEASIBLE`` wherever a proof is at hand.
     """
 

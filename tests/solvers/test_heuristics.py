@@ -196,6 +196,19 @@ def test_budgets_below_the_tour_bound_proven_infeasible_after_the_search(solver)
     assert best.status is Status.OPTIMAL and best.total_cost < 1.05 * bound  # 546.04 over 528.82
 
 
+@pytest.mark.parametrize("solver", ALL_HEURISTICS)
+def test_budgets_below_the_lp_bound_proven_infeasible_after_the_search(solver):
+    # paper-s0 with 2 robots of 300: every site alone fits (the farthest trip is 279.7), the
+    # Held-Karp bound 592.86 fits in 600, but the LP with its budget cuts needs 601.32
+    from mrta_opt.bounds import held_karp_bound
+
+    inst = load_instance(INSTANCES / "paper-s0.vrp", robots=2, budget=300)
+    assert held_karp_bound(inst) <= 600
+    res = solve(inst, solver=solver, seed=0, time_limit=5)
+    assert res.status is Status.INFEASIBLE and res.solution is None, (res.status, res.message)
+    assert "add up to 600, less than the 601.318" in res.message, res.message
+
+
 def test_idle_robots_only_when_allowed():
     inst = uniform(3, 0, n_robots=5)
     assert solve(inst, solver="greedy").status is Status.INFEASIBLE
