@@ -19,8 +19,9 @@ Protocol
       is left out of it. Times printed are each solver's clock (loading code, once per
       process, is outside it and shown apart).
     * A case is **wrong** if two proven optima differ (relative 1e-6), a solver says
-      infeasible where another has a solution, a lower bound exceeds a proven optimum or a
-      found value, or a solution beats a proven optimum. Each case prints one line; the exit
+      infeasible where another has a solution (a heuristic's infeasible is a proof too), a
+      lower bound exceeds a proven optimum or a found value, or a solution beats a proven
+      optimum. Each case prints one line; the exit
       status is 1 if any case is wrong.
 
     python benchmarks/crosscheck_exact.py --cases 60 --first 100 --sites 14 19
@@ -154,7 +155,8 @@ def verdict(results: dict[str, Result | str], exact: set[str]) -> list[str]:
     proven = {k: r.objective_value for k, r in done.items() if r.status is Status.OPTIMAL}
     proven = {k: v for k, v in proven.items() if k in exact}
     found = {k: r.objective_value for k, r in done.items() if r.solution is not None}
-    infeasible = [k for k, r in done.items() if r.status is Status.INFEASIBLE and k in exact]
+    # every solver's infeasible is a proof (the heuristics prove budgets too short too)
+    infeasible = [k for k, r in done.items() if r.status is Status.INFEASIBLE]
 
     def tol(v: float) -> float:
         return 1e-6 * max(1.0, abs(v))

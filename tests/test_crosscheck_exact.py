@@ -45,6 +45,10 @@ def test_agreeing_answers_pass():
             "dp infeasible, but cbc found plans",
         ),
         (
+            {"greedy": (Status.INFEASIBLE, None, None), "dp": (Status.OPTIMAL, 10.0, 10.0)},
+            "greedy infeasible, but dp found plans",
+        ),
+        (
             {"dp": (Status.OPTIMAL, 10.0, 10.0), "cbc": (Status.TIME_LIMIT, 10.5, 10.2)},
             "cbc: bound 10.2 above a value 10",
         ),
