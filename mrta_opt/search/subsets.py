@@ -19,8 +19,11 @@ Two stages, both exact for any non-negative cost matrices (asymmetric, non-metri
    the subsets whose route costs at most the optimal makespan (a DP over ``(max, total)``
    pairs would not be exact: the best pair of a part need not extend to the best whole).
 
-``C 2^n n^2`` steps for the first stage (``C`` cost matrices) and ``m 3^n`` per pass of the
-second: for ``n = 15`` sites and 4 identical robots about 0.05 s and 0.1 s compiled. The milp
+``C 2^n n^2`` steps for the first stage (``C`` cost matrices) and at most ``(m - 2) 3^n`` per
+pass of the second (the first robot's table is its weights, the last needs all sites only;
+robots that differ in nothing try only the subsets with the lowest site, half of them):
+for ``n = 18`` sites the whole DP took 0.26 s with 2 identical robots and 0.85 s with 4,
+against 0.81 and 1.74 s with ``m 3^n`` (``benchmarks/bench_subsets.py``). The milp
 solver hands instances of at most :data:`DP_MAX_SITES` sites to it, so every such instance
 gets a verdict (optimal or infeasible) in well under a second, whatever its budgets.
 """
@@ -76,61 +79,80 @@ def _held_karp_all(cost, depot, sites):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _assign(weight, allow_empty):  # pragma: no cover - compiled
-    """Min-cost assignment of disjoint subsets covering all sites, one per robot (row)."""
+def _assign(weight, allow_empty, alike):  # pragma: no cover - compiled
+    """Min-cost assignment of disjoint subsets covering all sites, one per robot (row).
+
+    The first robot's table is its weights (only the empty set is left to the others), so
+    it costs ``2^n``, not ``3^n``; the last robot's is needed for all sites only. ``alike``:
+    every row is the same (robots that differ in nothing), so any plan can be relabelled
+    to give robot ``k`` the lowest site robots ``0..k`` cover, and idle robots the first
+    numbers: only subsets that hold the lowest site of ``mask`` are tried (half of them; the
+    empty one where ``mask`` is empty)."""
     m, full = weight.shape
     inf = np.inf
-    g = np.full(full, inf)
-    g[0] = 0.0
     choice = np.zeros((m, full), dtype=np.int32)
-    for k in range(m):
+    g = weight[0].copy()
+    if not allow_empty:
+        g[0] = inf
+    for mask in range(full):
+        choice[0, mask] = mask
+    for k in range(1, m):
         h = np.full(full, inf)
         w = weight[k]
         last_level = k == m - 1
         for mask in range(full):
             if last_level and mask != full - 1:
                 continue
-            # every submask S of mask, the empty one included
-            sub = mask
+            low = mask & -mask if alike else 0
+            rest_mask = mask ^ low
+            # every submask of rest_mask, with the lowest site added where alike
+            part = rest_mask
             while True:
+                sub = part | low
                 if (sub != 0 or allow_empty) and w[sub] < inf:
                     rest = g[mask ^ sub]
                     if rest < inf and rest + w[sub] < h[mask]:
                         h[mask] = rest + w[sub]
                         choice[k, mask] = sub
-                if sub == 0:
+                if part == 0:
                     break
-                sub = (sub - 1) & mask
+                part = (part - 1) & rest_mask
         g = h
     return g[full - 1], choice
 
 
 @njit(cache=True)
-def _assign_max(weight, allow_empty):  # pragma: no cover - compiled
+def _assign_max(weight, allow_empty, alike):  # pragma: no cover - compiled
     """:func:`_assign` with ``max`` in place of ``+``: the least possible longest route."""
     m, full = weight.shape
     inf = np.inf
-    g = np.full(full, inf)
-    g[0] = 0.0
     choice = np.zeros((m, full), dtype=np.int32)
-    for k in range(m):
+    g = np.maximum(weight[0], 0.0)
+    if not allow_empty:
+        g[0] = inf
+    for mask in range(full):
+        choice[0, mask] = mask
+    for k in range(1, m):
         h = np.full(full, inf)
         w = weight[k]
         last_level = k == m - 1
         for mask in range(full):
             if last_level and mask != full - 1:
                 continue
-            sub = mask
+            low = mask & -mask if alike else 0
+            rest_mask = mask ^ low
+            part = rest_mask
             while True:
+                sub = part | low
                 if (sub != 0 or allow_empty) and w[sub] < inf:
                     rest = g[mask ^ sub]
                     val = rest if rest > w[sub] else w[sub]
                     if val < h[mask]:
                         h[mask] = val
                         choice[k, mask] = sub
-                if sub == 0:
+                if part == 0:
                     break
-                sub = (sub - 1) & mask
+                part = (part - 1) & rest_mask
         g = h
     return g[full - 1], choice
 
@@ -152,6 +174,9 @@ _loaded = False
 def estimated_seconds(n_sites: int, n_robots: int, cost_classes: int = 1, passes: int = 1) -> float:
     """Rough compiled run time of :func:`solve_subsets` on this kind of machine (measured:
     18 sites x 8 robots 3.5 s, 15 x 4 0.09 s), for deciding up front whether it fits a limit.
+    It counts ``m 3^n`` assignment steps, the plain assignment's: an upper estimate since the
+    assignment takes at most ``(m - 2) 3^n`` (robots with matrices of their own, where the
+    Held-Karp tables dominate, gain least: 18 x 8 5.7 s against 6.0 s).
 
     ``cost_classes`` Held-Karp tables, ``passes`` assignment passes (2 for the makespan)."""
     m = min(n_robots, n_sites)
@@ -234,14 +259,16 @@ def solve_subsets(instance: Instance) -> tuple[float, list[list[int]] | None]:
             weight[q, (masks & banned) != 0] = np.inf
     weight[:, 0] = 0.0
     idle = bool(instance.allow_idle)
+    # robots that differ in nothing the plan sees: their subsets may come in any order
+    alike = bool((weight == weight[0]).all())
     if instance.objective is Objective.MAKESPAN:
-        value, _ = _assign_max(weight, idle)
+        value, _ = _assign_max(weight, idle, alike)
         if not np.isfinite(value):
             return np.inf, None
         # the tie-break: least total over the plans whose every route costs at most that
         # (the optimum is one of the weights: exact ties are kept, nothing above them)
         weight = np.where(weight <= value, weight, np.inf)
-    value, choice = _assign(weight, idle)
+    value, choice = _assign(weight, idle, alike)
     if not np.isfinite(value):
         return np.inf, None
     routes: list[list[int]] = [[] for _ in range(m)]

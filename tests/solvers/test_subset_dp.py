@@ -3,6 +3,7 @@ min-sum property test on identical robots is in tests/test_properties.py)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -15,6 +16,8 @@ from mrta_opt.instance import Instance
 from mrta_opt.result import Status
 from mrta_opt.search.subsets import (
     DP_MAX_SITES,
+    _assign,
+    _assign_max,
     estimated_seconds,
     estimated_seconds_for,
     solve_subsets,
@@ -138,3 +141,45 @@ def test_declares_and_estimates():
     assert estimated_seconds_for(inst) > estimated_seconds(inst.n_sites, inst.n_robots)
     plain = inst.replace(robot_costs=None, objective="sum")
     assert estimated_seconds_for(plain) == estimated_seconds(plain.n_sites, plain.n_robots)
+
+
+def _every_partition(weight: np.ndarray, allow_empty: bool, combine) -> float:
+    """The least value over every assignment of each site to a robot (brute force)."""
+    m, full = weight.shape
+    n = full.bit_length() - 1
+    best = math.inf
+    for labels in itertools.product(range(m), repeat=n):
+        masks = [sum(1 << v for v in range(n) if labels[v] == k) for k in range(m)]
+        if not allow_empty and 0 in masks:
+            continue
+        best = min(best, combine(weight[k, s] for k, s in enumerate(masks)))
+    return best
+
+
+@pytest.mark.parametrize("objective", ["sum", "max"])
+@pytest.mark.parametrize("alike", [True, False])
+@pytest.mark.parametrize("allow_empty", [True, False])
+def test_the_assignment_equals_every_partition(objective, alike, allow_empty):
+    # the first robot's table without the 3^n loop and, for robots alike, only subsets with
+    # the lowest site: the same optimum as trying every labelled partition, and the choices
+    # rebuild a partition of that value
+    kernel, combine = (_assign, sum) if objective == "sum" else (_assign_max, max)
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        n, m = int(rng.integers(1, 7)), int(rng.integers(1, 5))
+        rows = 1 if alike else m
+        w = np.round(rng.uniform(0, 10, size=(rows, 1 << n)), 1)
+        w[rng.random(w.shape) < 0.3] = np.inf  # subsets over a budget or sensor
+        w[:, 0] = 0.0
+        weight = np.repeat(w, m, axis=0) if alike else w
+        value, choice = kernel(weight, allow_empty, alike)
+        want = _every_partition(weight, allow_empty, combine)
+        assert value == pytest.approx(want) if math.isfinite(want) else value == math.inf
+        if math.isfinite(want):
+            mask, parts = (1 << n) - 1, []
+            for k in range(m - 1, -1, -1):
+                parts.append(int(choice[k, mask]))
+                mask ^= parts[-1]
+            assert mask == 0 and sum(parts) == (1 << n) - 1  # disjoint, covering
+            assert allow_empty or 0 not in parts
+            assert combine(weight[k, s] for k, s in enumerate(parts[::-1])) == pytest.approx(want)
