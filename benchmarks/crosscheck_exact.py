@@ -13,7 +13,7 @@ Protocol
       robot, service times, measurement types and robot starts (:func:`draw_features`; the
       rest of a case is drawn as without).
     * Solvers: ``milp`` with ``dp_sites=0`` on each backend (``--backends``), the subset DP
-      (``milp`` with ``dp_sites=18``) up to 18 sites, and the heuristics of ``--heuristics``,
+      (``milp`` with ``dp_sites=20``) up to 20 sites, and the heuristics of ``--heuristics``,
       each with ``seed=0`` and its time limit (``--limit``, default 20 s for the exact ones,
       ``--heuristic-limit``, default 2 s); a heuristic that does not support what a case has
       is left out of it. Times printed are each solver's clock (loading code, once per
@@ -43,12 +43,13 @@ import numpy as np
 
 from mrta_opt.instance import Instance
 from mrta_opt.result import Result, Status
+from mrta_opt.search.subsets import DP_MAX_SITES
 from mrta_opt.solvers import make
 from mrta_opt.solvers.base import missing_capabilities
 from mrta_opt.solvers.registry import factories
 
 KINDS = ("exact", "nint", "asym", "near")
-DP_SITES = 18
+DP_SITES = DP_MAX_SITES
 
 
 def draw(

@@ -23,9 +23,10 @@ Two stages, both exact for any non-negative cost matrices (asymmetric, non-metri
 pass of the second (the first robot's table is its weights, the last needs all sites only;
 robots that differ in nothing try only the subsets with the lowest site, half of them):
 for ``n = 18`` sites the whole DP took 0.26 s with 2 identical robots and 0.85 s with 4,
-against 0.81 and 1.74 s with ``m 3^n`` (``benchmarks/bench_subsets.py``). The milp
-solver hands instances of at most :data:`DP_MAX_SITES` sites to it, so every such instance
-gets a verdict (optimal or infeasible) in well under a second, whatever its budgets.
+against 0.81 and 1.74 s with ``m 3^n`` (``benchmarks/bench_subsets.py``); at 20 sites 1.6 s
+and 6.4 s. The milp solver hands instances of up to 15 sites to it, and up to
+:data:`DP_MAX_SITES` those its MIP proves slowly, so every such instance gets a verdict
+(optimal or infeasible) in seconds, whatever its budgets.
 """
 
 from __future__ import annotations
@@ -37,8 +38,11 @@ from ..errors import SolverError
 from ..instance import Instance
 from ..objective import Objective
 
-#: Largest instance (sites) the DP accepts: ``3^18`` is about 4e8 steps per robot.
-DP_MAX_SITES = 18
+#: Largest instance (sites) the DP accepts: ``3^20`` is about 3.5e9 steps per robot (20 sites x
+#: 4 identical robots 6.4 s, x 2 1.6 s).
+DP_MAX_SITES = 20
+#: Most memory its arrays may take (20 sites: 0.19 GB per cost matrix)
+DP_MAX_BYTES = 2 * 1024**3
 
 
 @njit(cache=True)
@@ -171,24 +175,48 @@ def _route(mask: int, last: np.ndarray, parent: np.ndarray, sites: np.ndarray) -
 _loaded = False
 
 
-def estimated_seconds(n_sites: int, n_robots: int, cost_classes: int = 1, passes: int = 1) -> float:
-    """Rough compiled run time of :func:`solve_subsets` on this kind of machine (measured:
-    18 sites x 8 robots 3.5 s, 15 x 4 0.09 s), for deciding up front whether it fits a limit.
-    It counts ``m 3^n`` assignment steps, the plain assignment's: an upper estimate since the
-    assignment takes at most ``(m - 2) 3^n`` (robots with matrices of their own, where the
-    Held-Karp tables dominate, gain least: 18 x 8 5.7 s against 6.0 s).
+def estimated_seconds(
+    n_sites: int, n_robots: int, cost_classes: int = 1, passes: int = 1, alike: bool = False
+) -> float:
+    """Rough compiled run time of :func:`solve_subsets` on this kind of machine, for deciding
+    up front whether it fits a limit: ``cost_classes`` Held-Karp tables of ``2^n n^2`` steps
+    (memory-bound, about 3.5 ns a step), ``passes`` assignment passes (2 for the makespan) of
+    ``m 2^n + (m - 2) 3^n`` steps, half the latter for robots ``alike`` (about 1.3 ns a step).
+    Measured (``benchmarks/bench_subsets.py``'s instances): 20 sites x 2 identical robots
+    1.6 s (estimate 1.5), x 4 6.4 s (6.0), 18 x 8 with matrices of their own 5.7 s (5.4)."""
+    n, m = n_sites, min(n_robots, n_sites)
+    assign = m * 2**n + max(m - 2, 0) * 3**n * (0.5 if alike else 1.0)
+    return 3.5e-9 * cost_classes * 2**n * n**2 + 1.3e-9 * passes * assign
 
-    ``cost_classes`` Held-Karp tables, ``passes`` assignment passes (2 for the makespan)."""
-    m = min(n_robots, n_sites)
-    return 1.2e-9 * (cost_classes * 2**n_sites * n_sites**2 + passes * m * 3**n_sites)
+
+def estimated_bytes(n_sites: int, n_robots: int, cost_classes: int = 1) -> int:
+    """The DP's largest arrays: per cost class the Held-Karp paths (``2^n x n`` floats and
+    parents), per robot its weights, their temporaries and its choices."""
+    full = 2**n_sites
+    return cost_classes * full * n_sites * 9 + min(n_robots, n_sites) * full * 28
+
+
+def _alike(instance: Instance) -> bool:
+    """Whether the robots differ in nothing the DP sees: costs, budget and sensors."""
+    return (
+        len(instance.cost_classes) == 1
+        and np.unique(instance.budget_limits).size == 1
+        and instance.allowed is None
+    )
 
 
 def estimated_seconds_for(instance: Instance) -> float:
-    """:func:`estimated_seconds` for ``instance`` (its cost matrices and objective)."""
+    """:func:`estimated_seconds` for ``instance`` (its cost matrices, fleet and objective)."""
     passes = 1 if instance.objective is Objective.SUM else 2
     return estimated_seconds(
-        instance.n_sites, instance.n_robots, len(instance.cost_classes), passes
+        instance.n_sites, instance.n_robots, len(instance.cost_classes), passes, _alike(instance)
     )
+
+
+def fits_memory(instance: Instance) -> bool:
+    """Whether the DP's arrays for ``instance`` fit :data:`DP_MAX_BYTES`."""
+    need = estimated_bytes(instance.n_sites, instance.n_robots, len(instance.cost_classes))
+    return need <= DP_MAX_BYTES
 
 
 def load_kernels() -> None:
@@ -228,12 +256,19 @@ def solve_subsets(instance: Instance) -> tuple[float, list[list[int]] | None]:
     For the makespan objective the routes are, among the plans of least makespan, one of
     least total cost.
 
-    Raises :class:`~mrta_opt.errors.SolverError` above :data:`DP_MAX_SITES` sites.
+    Raises :class:`~mrta_opt.errors.SolverError` above :data:`DP_MAX_SITES` sites or
+    :data:`DP_MAX_BYTES` of arrays.
     """
     sites = np.asarray(instance.sites, dtype=np.int64)
     n, m = len(sites), instance.n_robots
     if n > DP_MAX_SITES:
         raise SolverError(f"subset-dp: {n} sites is more than the {DP_MAX_SITES} it can take")
+    if not fits_memory(instance):
+        need = estimated_bytes(n, m, len(instance.cost_classes)) / 1024**3
+        raise SolverError(
+            f"subset-dp: {n} sites with {len(instance.cost_classes)} cost matrices need about "
+            f"{need:.1f} GiB, more than the {DP_MAX_BYTES / 1024**3:.0f} GiB it may take"
+        )
     if not instance.allow_idle and m > n:
         return np.inf, None
     full = 1 << n
@@ -259,7 +294,8 @@ def solve_subsets(instance: Instance) -> tuple[float, list[list[int]] | None]:
             weight[q, (masks & banned) != 0] = np.inf
     weight[:, 0] = 0.0
     idle = bool(instance.allow_idle)
-    # robots that differ in nothing the plan sees: their subsets may come in any order
+    # robots that differ in nothing the plan sees (the same weights; :func:`_alike` says so
+    # up front): their subsets may come in any order
     alike = bool((weight == weight[0]).all())
     if instance.objective is Objective.MAKESPAN:
         value, _ = _assign_max(weight, idle, alike)

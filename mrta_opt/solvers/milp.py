@@ -22,9 +22,9 @@ The steps of a solve, each within the time limit:
 
 1. Instances of at most ``dp_sites`` (default 15) sites go to the exact subset DP
    (:mod:`.subset_dp`): a verdict, optimal or infeasible, in well under a second. Up to
-   ``dp_hard_sites`` (18) sites, so do those that the MIP proves slowly (the three-index
-   model, budgets) when the DP's estimated time fits the limit: a verdict in at most a few
-   seconds.
+   ``dp_hard_sites`` (20) sites, so do those that the MIP proves slowly (the three-index
+   model, budgets) when the DP's estimated time fits the limit and its arrays fit 2 GiB: a
+   verdict in at most a few seconds (20 sites x 4 robots alike 6.4 s).
 2. A Held-Karp bound (:func:`mrta_opt.bounds.held_karp_bound`, a few hundredths of a second):
    if the robots' budgets together cannot cover it, the answer is infeasible at once.
 3. A heuristic solution (``warm_start``, default ``"auto"``: ``cluster-ls`` when registered,
@@ -140,7 +140,13 @@ from ..instance import Instance
 from ..models import LinearModel, Row, ThreeIndex, TwoIndex
 from ..objective import ROBOT_COSTS, TASK_TYPES, Objective
 from ..result import Result, Status
-from ..search.subsets import DP_MAX_SITES, estimated_seconds_for, load_kernels, solve_subsets
+from ..search.subsets import (
+    DP_MAX_SITES,
+    estimated_seconds_for,
+    fits_memory,
+    load_kernels,
+    solve_subsets,
+)
 from ..solution import Solution
 from .base import BaseSolver, Context, capabilities_of, missing_capabilities
 from .common import check_int, check_number
@@ -157,6 +163,11 @@ _WARM_SHARE = 0.5
 #: Root cut rounds stop once this share of the time limit has passed, or when the last
 #: ``_TAIL_ROUNDS`` rounds raised the bound by less than ``_TAIL_SHARE`` of the gap left.
 _ROOT_SHARE = 0.75
+#: The subset DP (which no clock can stop) takes an instance under a time limit only if its
+#: estimated time is at most this share of the time left: the estimate is of a quiet machine,
+#: and with 19-20 sites an overrun is seconds (20 x 4 with robot costs: 30 s against an
+#: estimate of 15 s while both cores ran other jobs)
+_DP_SHARE = 0.5
 _TAIL_ROUNDS = 3
 _TAIL_SHARE = 0.02
 #: ``"auto"``: the strongest heuristic registered that declares what the instance requires
@@ -848,10 +859,10 @@ class MilpSolver(BaseSolver):
     dp_sites
         Instances of at most this many sites are solved by the exact subset DP
         (:mod:`~mrta_opt.solvers.subset_dp`) instead of a MILP: a verdict, optimal or
-        infeasible, in well under a second however tight the budgets (at most 18; 0 always
+        infeasible, in well under a second however tight the budgets (at most 20; 0 always
         builds the MILP).
     dp_hard_sites
-        Up to this many sites (at most 18) the DP also takes the instances that the MIP proves
+        Up to this many sites (at most 20) the DP also takes the instances that the MIP proves
         slowly, when its estimated time fits the limit: those of the three-index model
         (makespan, robot-specific costs, task types, asymmetric costs, budgets per robot) and
         those with a budget. On 60 random instances of 14-18 sites (the draws of
@@ -1004,7 +1015,8 @@ class MilpSolver(BaseSolver):
             said = "one robot: its makespan is its total cost, solved as min-sum"
             result.message = "; ".join(m for m in (said, result.message) if m)
             return result
-        if self._by_dp(instance) and estimated_seconds_for(instance) <= max(ctx.time_left(), 0.5):
+        need = estimated_seconds_for(instance)
+        if self._by_dp(instance) and need <= max(_DP_SHARE * ctx.time_left(), 0.5):
             return self._solve_dp(instance)
         makespan = instance.objective is Objective.MAKESPAN
         try:
@@ -1167,15 +1179,18 @@ class MilpSolver(BaseSolver):
     def _by_dp(self, instance: Instance) -> bool:
         """Whether the subset DP takes ``instance`` (its time estimate aside): up to
         ``dp_sites`` sites; up to ``dp_hard_sites`` those the MIP proves slowly, the
-        three-index model's and those with a budget."""
+        three-index model's and those with a budget; only if its arrays fit
+        :data:`~mrta_opt.search.subsets.DP_MAX_BYTES`."""
         n = instance.n_sites
         if not self.dp_sites or n > max(self.dp_sites, self.dp_hard_sites):
+            return False
+        if not fits_memory(instance):
             return False
         return n <= self.dp_sites or instance.budgeted or not _fits_two_index(instance)
 
     def _solve_dp(self, instance: Instance) -> Result:
         """Small instances: the exact subset DP (:mod:`.subset_dp`), a verdict in well under 1 s
-        up to 15 sites and in a few seconds at 18."""
+        up to 15 sites and in a few seconds at 18 to 20."""
         value, routes = solve_subsets(instance)
         n = instance.n_sites
         why = (

@@ -3,8 +3,10 @@
 The programme is :func:`mrta_opt.search.subsets.solve_subsets` (Held-Karp over every subset
 per cost matrix, then an assignment of disjoint subsets to robots, for either objective):
 exact for any non-negative cost matrices, at most :data:`~mrta_opt.search.subsets.DP_MAX_SITES`
-sites. ``milp`` hands it every instance that small, so each gets a verdict (optimal or
-infeasible) in well under a second, whatever its budgets.
+sites (and :data:`~mrta_opt.search.subsets.DP_MAX_BYTES` of arrays): a verdict (optimal or
+infeasible) whatever the budgets, in well under a second up to 15 sites and in seconds at
+18-20. ``milp`` hands it the instances of up to 15 sites, and up to 20 those its MIP proves
+slowly.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from .registry import register
 @register("subset-dp")
 @dataclass
 class SubsetDP(BaseSolver):
-    """Exact subset dynamic programme: proven optimum or infeasibility up to 18 sites, for
+    """Exact subset dynamic programme: proven optimum or infeasibility up to 20 sites, for
     both objectives, robots with costs of their own and robots with sensors."""
 
     description = (

@@ -14,6 +14,7 @@ from bruteforce import brute_force
 from mrta_opt.errors import SolverError
 from mrta_opt.instance import Instance
 from mrta_opt.result import Status
+from mrta_opt.search.subsets import DP_MAX_SITES
 from mrta_opt.solvers import available, make
 
 TSPLIB = Path("/work/shared/reference/tsplib")
@@ -71,8 +72,8 @@ def test_registered():
         ({"warm_start": "nope"}, "warm_start"),
         ({"root_cuts": -1}, "root_cuts"),
         ({"max_vars": 0}, "max_vars"),
-        ({"dp_sites": 19}, "dp_sites"),
-        ({"dp_hard_sites": 19}, "dp_hard_sites"),
+        ({"dp_sites": DP_MAX_SITES + 1}, "dp_sites"),
+        ({"dp_hard_sites": DP_MAX_SITES + 1}, "dp_hard_sites"),
         ({"dp_hard_sites": -1}, "dp_hard_sites"),
     ],
 )

@@ -140,7 +140,9 @@ def test_declares_and_estimates():
     inst = plan_instance(10, "makespan", "robot-costs", False, max_sites=7)
     assert estimated_seconds_for(inst) > estimated_seconds(inst.n_sites, inst.n_robots)
     plain = inst.replace(robot_costs=None, objective="sum")
-    assert estimated_seconds_for(plain) == estimated_seconds(plain.n_sites, plain.n_robots)
+    assert estimated_seconds_for(plain) == estimated_seconds(
+        plain.n_sites, plain.n_robots, alike=True
+    )
 
 
 def _every_partition(weight: np.ndarray, allow_empty: bool, combine) -> float:
@@ -183,3 +185,34 @@ def test_the_assignment_equals_every_partition(objective, alike, allow_empty):
             assert mask == 0 and sum(parts) == (1 << n) - 1  # disjoint, covering
             assert allow_empty or 0 not in parts
             assert combine(weight[k, s] for k, s in enumerate(parts[::-1])) == pytest.approx(want)
+
+
+def test_arrays_beyond_the_memory_cap_are_a_clear_error_and_milp_builds_its_model(monkeypatch):
+    import mrta_opt.search.subsets as S
+
+    inst = uniform(8, 0, n_robots=2)
+    assert S.estimated_bytes(20, 4) == 2**20 * 20 * 9 + 4 * 2**20 * 28  # 0.29 GiB
+    monkeypatch.setattr(S, "DP_MAX_BYTES", S.estimated_bytes(8, 2) - 1)
+    with pytest.raises(SolverError, match=r"need about 0\.0 GiB, more than the"):
+        solve_subsets(inst)
+    res = make("milp").solve(inst, time_limit=20)
+    assert res.status is Status.OPTIMAL and "subset DP" not in (res.message or "")
+    monkeypatch.undo()
+    assert make("milp").solve(inst).objective_value == pytest.approx(res.objective_value)
+
+
+@pytest.mark.slow
+def test_twenty_sites_equal_the_mip_and_answer_what_it_cannot():
+    # the DP's largest size: the same optimum as the two-index branch-and-cut without a
+    # budget and with one that binds (482.05 and 548.06); with a budget of 260 it proves in
+    # about a second that no plan exists, where the MIP ran 120 s to prove it (this machine)
+    for budget in (None, 300.0):
+        inst = uniform(20, 3, n_robots=2, budgets=budget)
+        dp = make("subset-dp").solve(inst)
+        mip = make("milp", dp_sites=0).solve(inst, time_limit=120)
+        assert dp.status is Status.OPTIMAL and mip.status is Status.OPTIMAL
+        assert dp.objective_value == pytest.approx(mip.objective_value, rel=1e-9)
+        assert max(dp.solution.route_costs) <= (budget or math.inf)
+    assert dp.objective_value == pytest.approx(548.0583130537, rel=1e-9)
+    res = make("milp").solve(uniform(20, 3, n_robots=2, budgets=260.0), time_limit=60)
+    assert res.status is Status.INFEASIBLE and "subset DP" in res.message
