@@ -9,6 +9,12 @@ Protocol
       ``milp`` first), load balance, crossings. Summary: mean excess, mean crossings, mean load
       balance, median time. ``cluster-ls`` runs with its defaults (no time limit: it stops on
       its own stall criterion), unless ``--paper-time-limit`` is given.
+    * Held-out (``--held-out LO HI``): the same scenario drawn with seeds ``LO..HI``
+      (:func:`mrta_opt.generate.paper_instance`, as ``mrta-opt generate --sites 49 --robots 4
+      --budget 500 --seed S``), instances none of the defaults was chosen on, measured the same
+      way against ``instances/optima-held-out.csv`` (seeds 10-49, proven by ``milp`` with SCIP
+      and again with CBC; ``--prove`` solves missing ones). The summary also counts the solves
+      that reach the optimum.
     * Scale (``--scale``, default ``200x4``): uniform sites in ``[0, 100]^2``, depot at the
       origin, no budget, every robot used, seed 0; each solver once with the size's time limit
       (200x4: 1 s, 1000x8: 5 s, 10000x20: 60 s; ``cluster-2opt`` ignores it). Reported: cost,
@@ -20,6 +26,8 @@ Protocol
       across runs.
 
     python benchmarks/bench_cluster_ls.py                         # paper + 200x4
+    python benchmarks/bench_cluster_ls.py --held-out 10 49 --no-paper --scale --repeats 1 \
+        --seeds-per-instance 3
     python benchmarks/bench_cluster_ls.py --scale 200x4 1000x8 10000x20 --no-paper
     python benchmarks/bench_cluster_ls.py --solvers cluster-ls cluster-2opt pyvrp --bound
 """
@@ -41,8 +49,8 @@ INSTANCES = ROOT / "instances"
 SCALES = {"200x4": (200, 4, 1.0), "1000x8": (1000, 8, 5.0), "10000x20": (10_000, 20, 60.0)}
 
 
-def optima() -> dict[str, float]:
-    return proven_optima(INSTANCES / "optima.csv")
+def optima(name: str = "optima.csv") -> dict[str, float]:
+    return proven_optima(INSTANCES / name)
 
 
 def timed(inst, solver, seed, time_limit=None):
@@ -51,9 +59,16 @@ def timed(inst, solver, seed, time_limit=None):
     return res, time.perf_counter() - t
 
 
-def paper(args) -> None:
-    best = optima()
-    insts = [mrta_opt.load_instance(INSTANCES / f"paper-s{s}.vrp") for s in range(10)]
+def paper(args, held_out: bool = False) -> None:
+    if held_out:
+        lo, hi = args.held_out
+        best = optima("optima-held-out.csv")
+        insts = [paper_instance(seed=s) for s in range(lo, hi + 1)]
+        label = f"held-out paper-s{lo}..s{hi}"
+    else:
+        best = optima()
+        insts = [mrta_opt.load_instance(INSTANCES / f"paper-s{s}.vrp") for s in range(10)]
+        label = "paper-s0..s9"
     if args.prove:
         for inst in insts:
             if inst.name not in best:
@@ -62,7 +77,7 @@ def paper(args) -> None:
                     best[inst.name] = res.total_cost
                 print(f"milp {inst.name}: {res.status.value} {res.total_cost}", flush=True)
     print(
-        f"\npaper-s0..s9{'' if best else ' (no instances/optima.csv: cost only)'}\n"
+        f"\n{label}{'' if best else ' (no optima: cost only)'}\n"
         f"{'solver':<16}{'instance':<11}{'seed':>5}{'median ms':>10}{'cost':>10}{'excess %':>9}"
         f"{'balance':>9}{'cross':>6}"
     )
@@ -70,7 +85,8 @@ def paper(args) -> None:
     for solver in args.solvers:
         timed(insts[0], solver, 0, args.paper_time_limit)  # untimed warm-up
         rows = []
-        for s, inst in enumerate(insts):
+        for inst in insts:
+            s = int(inst.name.rsplit("-s", 1)[1])  # paper-sS is solved with seed S
             for extra in range(args.seeds_per_instance):
                 seed = s + 100 * extra
                 times = []
@@ -96,15 +112,16 @@ def paper(args) -> None:
             statistics.mean(r[2] for r in rows) if rows else None,
             statistics.median(r[0] for r in rows) if rows else None,
             len(rows),
+            sum(1 for e in excesses if e <= 1e-7),  # percent: within 1e-9 of the optimum
         )
     print(
         f"\n{'solver':<16}{'mean excess %':>14}{'mean cross':>11}{'mean balance':>13}"
-        f"{'median ms':>10}{'solved':>7}"
+        f"{'median ms':>10}{'solved':>7}{'optimal':>8}"
     )
-    for solver, (e, x, b, t, k) in summary.items():
+    for solver, (e, x, b, t, k, hit) in summary.items():
         print(
             f"{solver:<16}{'-' if e is None else f'{e:.3f}':>14}{x:>11.2f}{b:>13.1f}"
-            f"{1000 * t:>10.1f}{k:>7}"
+            f"{1000 * t:>10.1f}{k:>7}{'-' if e is None else hit:>8}"
         )
 
 
@@ -158,6 +175,10 @@ def main() -> None:
     ap.add_argument("--paper-time-limit", type=float, default=None)
     ap.add_argument("--prove", action="store_true", help="milp for optima missing from the csv")
     ap.add_argument(
+        "--held-out", type=int, nargs=2, metavar=("LO", "HI"),
+        help="also the paper's scenario with seeds LO..HI (optima: instances/optima-held-out.csv)",
+    )  # fmt: skip
+    ap.add_argument(
         "--scale", nargs="*", default=["200x4"], choices=sorted(SCALES), help="scale runs"
     )
     ap.add_argument("--seed", type=int, default=0, help="seed of the scale instances and runs")
@@ -166,6 +187,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.paper:
         paper(args)
+    if args.held_out:
+        paper(args, held_out=True)
     if args.scale:
         scale(args)
 

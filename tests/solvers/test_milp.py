@@ -342,6 +342,38 @@ def paper_optima() -> dict[str, float]:
         }
 
 
+HELD_OUT = OPTIMA.parent / "optima-held-out.csv"
+
+
+def test_held_out_optima_name_the_generated_instances_and_lie_above_their_bounds():
+    # the held-out table of bench_cluster_ls.py --held-out: paper_instance(seed=S) for
+    # S = 10..49, each value proven (SCIP, checked again by CBC) and above Held-Karp
+    from mrta_opt.bounds import held_karp_bound
+    from mrta_opt.generate import paper_instance
+
+    with open(HELD_OUT) as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["instance"] for r in rows] == [f"paper-s{s}" for s in range(10, 50)]
+    for r in rows:
+        inst = paper_instance(seed=int(r["instance"][len("paper-s") :]))
+        assert inst.name == r["instance"] and r["status"] == "optimal"
+        assert float(r["bound"]) == pytest.approx(float(r["value"]), rel=1e-9)
+        assert held_karp_bound(inst, time_limit=1.0) <= float(r["value"])
+
+
+@pytest.mark.slow
+def test_held_out_optima_proven_again():
+    # the two held-out instances where cluster-ls's default rule misses by over 1% at some seed
+    from mrta_opt.generate import paper_instance
+
+    with open(HELD_OUT) as fh:
+        table = {r["instance"]: float(r["value"]) for r in csv.DictReader(fh)}
+    for s in (45, 49):
+        res = make("milp").solve(paper_instance(seed=s), seed=0, time_limit=60)
+        assert res.status is Status.OPTIMAL
+        assert res.total_cost == pytest.approx(table[f"paper-s{s}"], rel=1e-6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", [DEFAULT_BACKEND] if SMALL else BACKENDS)
 def test_paper_instances_proven_within_60s(backend):
