@@ -32,8 +32,9 @@ from mrta_opt.search import subsets as S
 
 
 @njit(cache=True)
-def plain_assign(weight, allow_empty, alike):  # pragma: no cover - compiled
-    """The assignment before: every submask of every mask for every robot but the last."""
+def _plain(weight, allow_empty, use_max):  # pragma: no cover - compiled
+    """The assignment before: every submask of every mask for every robot but the last;
+    ``+`` or, with ``use_max``, ``max`` (the makespan)."""
     m, full = weight.shape
     inf = np.inf
     g = np.full(full, inf)
@@ -49,34 +50,10 @@ def plain_assign(weight, allow_empty, alike):  # pragma: no cover - compiled
             while True:
                 if (sub != 0 or allow_empty) and w[sub] < inf:
                     rest = g[mask ^ sub]
-                    if rest < inf and rest + w[sub] < h[mask]:
-                        h[mask] = rest + w[sub]
-                        choice[k, mask] = sub
-                if sub == 0:
-                    break
-                sub = (sub - 1) & mask
-        g = h
-    return g[full - 1], choice
-
-
-@njit(cache=True)
-def plain_assign_max(weight, allow_empty, alike):  # pragma: no cover - compiled
-    m, full = weight.shape
-    inf = np.inf
-    g = np.full(full, inf)
-    g[0] = 0.0
-    choice = np.zeros((m, full), dtype=np.int32)
-    for k in range(m):
-        h = np.full(full, inf)
-        w = weight[k]
-        for mask in range(full):
-            if k == m - 1 and mask != full - 1:
-                continue
-            sub = mask
-            while True:
-                if (sub != 0 or allow_empty) and w[sub] < inf:
-                    rest = g[mask ^ sub]
-                    val = rest if rest > w[sub] else w[sub]
+                    if use_max:
+                        val = rest if rest > w[sub] else w[sub]
+                    else:
+                        val = rest + w[sub]
                     if val < h[mask]:
                         h[mask] = val
                         choice[k, mask] = sub
@@ -85,6 +62,14 @@ def plain_assign_max(weight, allow_empty, alike):  # pragma: no cover - compiled
                 sub = (sub - 1) & mask
         g = h
     return g[full - 1], choice
+
+
+def plain_assign(weight, allow_empty, alike):
+    return _plain(weight, allow_empty, False)
+
+
+def plain_assign_max(weight, allow_empty, alike):
+    return _plain(weight, allow_empty, True)
 
 
 def instance(n: int, m: int, own_costs: bool, objective: str, seed: int) -> Instance:

@@ -22,7 +22,7 @@ Two stages, both exact for any non-negative cost matrices (asymmetric, non-metri
 ``C 2^n n^2`` steps for the first stage (``C`` cost matrices) and at most ``(m - 2) 3^n`` per
 pass of the second (the first robot's table is its weights, the last needs all sites only;
 robots that differ in nothing try only the subsets with the lowest site, half of them):
-for ``n = 18`` sites the whole DP took 0.26 s with 2 identical robots and 0.85 s with 4,
+for ``n = 18`` sites the whole DP took (one run) 0.26 s with 2 identical robots and 0.85 s with 4,
 against 0.81 and 1.74 s with ``m 3^n`` (``benchmarks/bench_subsets.py``); at 20 sites 1.6 s
 and 6.4 s. The milp solver hands instances of up to 15 sites to it, and up to
 :data:`DP_MAX_SITES` those its MIP proves slowly, so every such instance gets a verdict
