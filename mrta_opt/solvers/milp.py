@@ -23,8 +23,8 @@ The steps of a solve, each within the time limit:
 1. Instances of at most ``dp_sites`` (default 15) sites go to the exact subset DP
    (:mod:`.subset_dp`): a verdict, optimal or infeasible, in well under a second. Up to
    ``dp_hard_sites`` (20) sites, so do those that the MIP proves slowly (the three-index
-   model, budgets) when the DP's estimated time fits the limit and its arrays fit 2 GiB: a
-   verdict in at most a few seconds (20 sites x 4 robots alike 6.4 s).
+   model, budgets) when the DP's estimated time fits half the time left (``_DP_SHARE``) and
+   its arrays fit 2 GiB: a verdict in at most a few seconds (20 sites x 4 robots alike 6.4 s).
 2. A Held-Karp bound (:func:`mrta_opt.bounds.held_karp_bound`, a few hundredths of a second):
    if the robots' budgets together cannot cover it, the answer is infeasible at once.
 3. A heuristic solution (``warm_start``, default ``"auto"``: ``cluster-ls`` when registered,
@@ -863,7 +863,7 @@ class MilpSolver(BaseSolver):
         builds the MILP).
     dp_hard_sites
         Up to this many sites (at most 20) the DP also takes the instances that the MIP proves
-        slowly, when its estimated time fits the limit: those of the three-index model
+        slowly, when its estimated time fits half the time left: those of the three-index model
         (makespan, robot-specific costs, task types, asymmetric costs, budgets per robot) and
         those with a budget. On 60 random instances of 14-18 sites (the draws of
         ``benchmarks/crosscheck_exact.py``) the DP gave every verdict in at most 5 s, where
@@ -1015,8 +1015,8 @@ class MilpSolver(BaseSolver):
             said = "one robot: its makespan is its total cost, solved as min-sum"
             result.message = "; ".join(m for m in (said, result.message) if m)
             return result
-        need = estimated_seconds_for(instance)
-        if self._by_dp(instance) and need <= max(_DP_SHARE * ctx.time_left(), 0.5):
+        dp_s = max(_DP_SHARE * ctx.time_left(), 0.5)  # seconds the DP may be expected to take
+        if self._by_dp(instance) and estimated_seconds_for(instance) <= dp_s:
             return self._solve_dp(instance)
         makespan = instance.objective is Objective.MAKESPAN
         try:
