@@ -12,7 +12,7 @@ Protocol
     * Held-out (``--held-out LO HI``): the same scenario drawn with seeds ``LO..HI``
       (:func:`mrta_opt.generate.paper_instance`, as ``mrta-opt generate --sites 49 --robots 4
       --budget 500 --seed S``), instances none of the defaults was chosen on, measured the same
-      way against ``instances/optima-held-out.csv`` (seeds 10-49, proven by ``milp`` with SCIP
+      way against ``instances/optima-held-out.csv`` (seeds 10-99, proven by ``milp`` with SCIP
       and again with CBC; ``--prove`` solves missing ones). The summary also counts the solves
       that reach the optimum.
     * Scale (``--scale``, default ``200x4``): uniform sites in ``[0, 100]^2``, depot at the
@@ -26,7 +26,7 @@ Protocol
       across runs.
 
     python benchmarks/bench_cluster_ls.py                         # paper + 200x4
-    python benchmarks/bench_cluster_ls.py --held-out 10 49 --no-paper --scale --repeats 1 \
+    python benchmarks/bench_cluster_ls.py --held-out 10 99 --no-paper --scale --repeats 1 \
         --seeds-per-instance 3
     python benchmarks/bench_cluster_ls.py --scale 200x4 1000x8 10000x20 --no-paper
     python benchmarks/bench_cluster_ls.py --solvers cluster-ls cluster-2opt pyvrp --bound

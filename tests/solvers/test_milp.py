@@ -347,28 +347,31 @@ HELD_OUT = OPTIMA.parent / "optima-held-out.csv"
 
 def test_held_out_optima_name_the_generated_instances_and_lie_above_their_bounds():
     # the held-out table of bench_cluster_ls.py --held-out: paper_instance(seed=S) for
-    # S = 10..49, each value proven (SCIP, checked again by CBC) and above Held-Karp
+    # S = 10..99, each value proven (SCIP, checked again by CBC) and above Held-Karp
     from mrta_opt.bounds import held_karp_bound
     from mrta_opt.generate import paper_instance
 
     with open(HELD_OUT) as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["instance"] for r in rows] == [f"paper-s{s}" for s in range(10, 50)]
+    assert [r["instance"] for r in rows] == [f"paper-s{s}" for s in range(10, 100)]
     for r in rows:
         inst = paper_instance(seed=int(r["instance"][len("paper-s") :]))
         assert inst.name == r["instance"] and r["status"] == "optimal"
-        assert float(r["bound"]) == pytest.approx(float(r["value"]), rel=1e-9)
+        # proven: the bound within milp's optimality tolerance (1e-6 relative) of the value
+        value, bound = float(r["value"]), float(r["bound"])
+        assert value - 1e-6 * value <= bound <= value + 1e-9
         assert held_karp_bound(inst, time_limit=1.0) <= float(r["value"])
 
 
 @pytest.mark.slow
 def test_held_out_optima_proven_again():
-    # the two held-out instances where cluster-ls's default rule misses by over 1% at some seed
+    # the held-out instances where cluster-ls's default rule misses most: by over 1% at some
+    # seed (paper-s45, s49), or at every seed it was measured with (paper-s51, s76)
     from mrta_opt.generate import paper_instance
 
     with open(HELD_OUT) as fh:
         table = {r["instance"]: float(r["value"]) for r in csv.DictReader(fh)}
-    for s in (45, 49):
+    for s in (45, 49, 51) + (() if SMALL else (76,)):  # paper-s76: about 19 s here
         res = make("milp").solve(paper_instance(seed=s), seed=0, time_limit=60)
         assert res.status is Status.OPTIMAL
         assert res.total_cost == pytest.approx(table[f"paper-s{s}"], rel=1e-6)
