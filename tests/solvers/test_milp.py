@@ -360,7 +360,7 @@ def test_held_out_optima_name_the_generated_instances_and_lie_above_their_bounds
         # proven: the bound within milp's optimality tolerance (1e-6 relative) of the value
         value, bound = float(r["value"]), float(r["bound"])
         assert value - 1e-6 * value <= bound <= value + 1e-9
-        assert held_karp_bound(inst, time_limit=1.0) <= float(r["value"])
+        assert held_karp_bound(inst, time_limit=1.0) <= value
 
 
 @pytest.mark.slow
