@@ -34,8 +34,10 @@ matrix, and allowed only if ``k`` may serve every site in it
 
 For the makespan objective the split is a min-max split in two passes: the first finds the
 least longest route ``M`` (``max`` in place of ``+`` above), the second the least total among
-the splits whose routes all cost at most ``M`` (the objective's tie-break), so the result is
-optimal for the key ``(longest, total)`` of :meth:`mrta_opt.objective.Objective.key`.
+the splits whose routes all cost at most ``M`` (the objective's tie-break; ``M`` plus a relative
+:data:`TIE` of 1e-9, as a longest route summed in another order may differ from ``M`` in its last
+bit), so the result is optimal for the key ``(longest, total)`` of
+:meth:`mrta_opt.objective.Objective.key`, longest routes within that tolerance counted as equal.
 
 Outside the default case (and in the penalised split) a piece grows only while its length fits
 the budget (and, in the second min-max pass, while its cost stays within ``M``), so one split
@@ -289,6 +291,9 @@ def _routes_grow(length, depot):  # pragma: no cover - compiled
     return returns, departs
 
 
+#: Relative tolerance within which two longest routes tie in the min-max split's second pass
+TIE = 1e-9
+
 #: Per instance: (whether it is the default case, whether its routes grow as sites are added
 #: at their ends, and at their starts too), found on its first split.
 _CASES: weakref.WeakKeyDictionary[Instance, tuple[bool, bool, bool]] = weakref.WeakKeyDictionary()
@@ -416,7 +421,9 @@ def _fleet_split(
     if not np.isfinite(best):
         return np.inf, []
     if minmax:  # the least total among the splits whose longest route is the least, best
-        value, pred = _fleet_split_kernel(*args, False, best)
+        # (within a rounding tolerance: the same longest summed in another order may come out
+        # one ulp above best, and that split's total must not be lost to it)
+        value, pred = _fleet_split_kernel(*args, False, best + TIE * max(1.0, abs(best)))
         if not np.isfinite(value[m, n]):  # pragma: no cover - the first pass's split fits
             raise InternalError(f"{instance.name}: the min-max split lost its own split")
     routes: list[list[int]] = [[] for _ in range(m)]

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from mrta_opt.instance import Instance
 from mrta_opt.objective import Objective
 from mrta_opt.search import split as split_module
-from mrta_opt.search.split import giant_tour, split
+from mrta_opt.search.split import TIE, giant_tour, split
 
 
 def brute_force(inst, tour):
@@ -125,8 +125,8 @@ def fleet_brute_force(inst: Instance, tour, penalty: float = math.inf, idle_last
                     keys.append(inst.objective.key(values))
     if not keys:
         return None
-    best = min(k[0] for k in keys)
-    return best, min(k[1] for k in keys if k[0] <= best + 1e-9)
+    best = min(k[0] for k in keys)  # longest routes within the split's TIE count as equal
+    return best, min(k[1] for k in keys if k[0] <= best + TIE * max(1.0, abs(best)))
 
 
 def typed_tour(inst: Instance, rng: np.random.Generator) -> np.ndarray:
@@ -169,6 +169,18 @@ def check_split(inst: Instance, tour: np.ndarray, penalty: float = math.inf) -> 
 COMBINATIONS = list(
     itertools.product(["sum", "makespan"], ["identical", "speeds", "matrices"], [False, True])
 )
+
+
+def test_min_max_split_keeps_a_tie_lost_to_rounding():
+    # found by hypothesis: one robot alone serves all five sites with a longest route of
+    # 240.00000000000003, the other split's longest is 240.0 but its total 426.67; in exact
+    # numbers both longest routes are 240, so the tie-break (the total, 240) must decide
+    inst = fleet_instance(334, "makespan", "speeds", False)
+    tour = np.array([4, 1, 3, 2, 5])
+    value, routes = split(inst, tour)
+    assert value == pytest.approx(240.0)
+    assert routes == [[4, 1, 3, 2, 5], []]
+    check_split(inst, tour)
 
 
 @pytest.mark.parametrize(("objective", "costs", "types"), COMBINATIONS)
