@@ -22,7 +22,10 @@ The kernels take their arrays in tuples, built once by
 ``scr = (B, BP, segs, mv, top)``, scratch
     ``B``, ``BP``: up to two new routes built from segments ``segs`` of the old ones
     (:func:`_build`); ``mv``: the best move found; ``top``: the three costliest routes.
-``cfg = (allow_idle, eps)``
+``cfg = (allow_idle, eps, sym)``
+    ``sym``: robots travel alike (one cost class) on a symmetric matrix, so that a 2-opt or
+    2-opt* move is bounded below by its new edge ``u-v`` minus the two edges it removes at
+    ``u`` and ``v`` (:func:`_best_move` skips the moves whose bound cannot win).
 ``NA``, ``NAs``
     Task types: ``NA[s, k, p]``, how many of ``R[k, 1..p]`` robots of sensor class ``s`` may
     not serve (and its backup); ``None`` when every robot may serve every site.
@@ -394,17 +397,29 @@ def _tails_rev(r1, p1, r2, p2, bm, bc, R, L, P, NA, cost, length, rc, budget, sc
 
 @njit(cache=True)
 def _best_move(u, bm, bc, R, L, ro, po, P, NA, cost, length, rc, budget, nbr, allow, sc,
-               allow_idle, eps, mv, top, tv):
+               allow_idle, eps, sym, mv, top, tv):
     """Best improving move that creates an arc next to ``u`` and one of its neighbours.
 
     Starts from the key ``(bm, bc)`` a move must beat; writes the best move into ``mv``
-    (``mv[0]`` stays as it was if none beats it) and returns its key.
+    (``mv[0]`` stays as it was if none beats it) and returns its key. For min-sum with ``sym``
+    the 2-opt and 2-opt* moves whose lower bound (below) is no better than ``bc`` by ``eps`` are
+    not priced: they could not beat it, so the move found is the same (at a paper-size round of
+    ruin-and-recreate the descent prices about a third fewer moves).
     """
     ru = ro[u]
     pu = po[u]
     Lu = L[ru]
     end_u = Lu + 1
     gu = rc[ru]
+    # with one symmetric (non-negative) cost matrix, a 2-opt or 2-opt* move that adds u-v and
+    # one more edge and removes the edge at u on one side (before: bu, after: au) and the one at
+    # v on one side changes the total by at least c(u, v) minus those two: a move whose bound
+    # cannot beat bc is not evaluated (the same moves are found, faster)
+    prune = tv is None and sym
+    bu = au = bv = av = cuv = 0.0
+    if prune:
+        bu = P[0, 0, ru, pu] - P[0, 0, ru, pu - 1]
+        au = P[0, 0, ru, pu + 1] - P[0, 0, ru, pu]
     for t in range(nbr.shape[1]):
         v = nbr[u, t]
         if v < 0 or ro[v] < 0:
@@ -414,15 +429,21 @@ def _best_move(u, bm, bc, R, L, ro, po, P, NA, cost, length, rc, budget, nbr, al
         Lv = L[rv]
         end_v = Lv + 1
         gv = rc[rv]
+        if prune:
+            bv = P[0, 0, rv, pv] - P[0, 0, rv, pv - 1]
+            av = P[0, 0, rv, pv + 1] - P[0, 0, rv, pv]
+            cuv = cost[0, u, v] - eps
         if ru == rv:
             # intra-route 2-opt creating the edge u-v: reverse R[pu+1..pv] (arc u -> v) or
             # R[pv..pu-1] (arc v -> u)
             if pv >= pu + 2:
-                bm, bc = _two_opt(ru, pu, pv, bm, bc, R, L, P, cost, length, rc, budget, eps, mv,
-                                  top, tv)
+                if not prune or cuv - au - av < bc:
+                    bm, bc = _two_opt(ru, pu, pv, bm, bc, R, L, P, cost, length, rc, budget, eps,
+                                      mv, top, tv)
             elif pu >= pv + 2:
-                bm, bc = _two_opt(ru, pv - 1, pu - 1, bm, bc, R, L, P, cost, length, rc, budget,
-                                  eps, mv, top, tv)
+                if not prune or cuv - bu - bv < bc:
+                    bm, bc = _two_opt(ru, pv - 1, pu - 1, bm, bc, R, L, P, cost, length, rc,
+                                      budget, eps, mv, top, tv)
         else:
             # swap u with the site before or after v, so that u becomes v's neighbour
             for side in range(2):
@@ -452,14 +473,18 @@ def _best_move(u, bm, bc, R, L, ro, po, P, NA, cost, length, rc, budget, nbr, al
                         mv[2] = w
             # 2-opt*: tails exchange creating arc u -> v or v -> u; with reversal, the edge
             # u-v joining heads (and the two tails) or joining tails (and the two heads)
-            bm, bc = _tails(ru, pu, rv, pv, bm, bc, R, L, P, NA, cost, length, rc, budget, sc,
-                            allow_idle, eps, mv, top, tv)
-            bm, bc = _tails(rv, pv, ru, pu, bm, bc, R, L, P, NA, cost, length, rc, budget, sc,
-                            allow_idle, eps, mv, top, tv)
-            bm, bc = _tails_rev(ru, pu, rv, pv, bm, bc, R, L, P, NA, cost, length, rc, budget, sc,
-                                allow_idle, eps, mv, top, tv)
-            bm, bc = _tails_rev(ru, pu - 1, rv, pv - 1, bm, bc, R, L, P, NA, cost, length, rc,
-                                budget, sc, allow_idle, eps, mv, top, tv)
+            if not prune or cuv - au - bv < bc:  # removes u -> after u, before v -> v
+                bm, bc = _tails(ru, pu, rv, pv, bm, bc, R, L, P, NA, cost, length, rc, budget,
+                                sc, allow_idle, eps, mv, top, tv)
+            if not prune or cuv - bu - av < bc:
+                bm, bc = _tails(rv, pv, ru, pu, bm, bc, R, L, P, NA, cost, length, rc, budget,
+                                sc, allow_idle, eps, mv, top, tv)
+            if not prune or cuv - au - av < bc:
+                bm, bc = _tails_rev(ru, pu, rv, pv, bm, bc, R, L, P, NA, cost, length, rc,
+                                    budget, sc, allow_idle, eps, mv, top, tv)
+            if not prune or cuv - bu - bv < bc:
+                bm, bc = _tails_rev(ru, pu - 1, rv, pv - 1, bm, bc, R, L, P, NA, cost, length,
+                                    rc, budget, sc, allow_idle, eps, mv, top, tv)
         # relocate / or-opt: the segment of 1-3 sites starting at u goes next to v
         for seg in range(1, 4):
             pe = pu + seg - 1
@@ -697,7 +722,7 @@ def descend(st, dat, cfg, qu, bk, scr, NA, NAs, tv, max_moves):
     """
     R, L, ro, po, P = st
     cost, length, rc, budget, nbr, allow, sc = dat
-    allow_idle, eps = cfg
+    allow_idle, eps, sym = cfg
     mv, top = scr[3], scr[4]
     active, queue, qs = qu
     moves = 0
@@ -722,7 +747,7 @@ def descend(st, dat, cfg, qu, bk, scr, NA, NAs, tv, max_moves):
         else:
             bm, bc = tv[0], -eps
         bm, bc = _best_move(u, bm, bc, R, L, ro, po, P, NA, cost, length, rc, budget, nbr, allow,
-                            sc, allow_idle, eps, mv, top, tv)
+                            sc, allow_idle, eps, sym, mv, top, tv)
         if mv[0] != 0 and (tv is not None or bc < -eps):
             _apply(st, dat, bk, scr, qu, NA, NAs)
             if tv is not None:
@@ -782,7 +807,7 @@ def ruin_recreate(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_remove, out, removed
     undoes the step)."""
     R, L, ro, po, P = st
     cost, length, rc, budget, nbr, allow, sc = dat
-    allow_idle, eps = cfg
+    allow_idle, eps = cfg[0], cfg[1]
     segs, top = scr[2], scr[4]
     active, queue, qs = qu
     m = L.shape[0]

@@ -179,7 +179,9 @@ class LocalSearch:
         self.bk = (self.dirty, self.Rs, self.Ls, self.Ps)
         self.scr = (self.B, self.BP, self.segs, self.mv, self.top)
         self.qu = (self.active, self.queue, self.qs)
-        self.cfg = (bool(instance.allow_idle), float(self.eps))
+        # one symmetric matrix: the descent may skip the 2-opt(*) moves its bound rules out
+        sym = classes == 1 and bool(instance.symmetric)
+        self.cfg = (bool(instance.allow_idle), float(self.eps), sym)
         self.load(routes)
 
     # -- state ----------------------------------------------------------------------------------

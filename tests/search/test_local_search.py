@@ -334,3 +334,50 @@ def test_perturbation_changes_which_sites_travel_alone():
         check_valid(inst, ls.best_routes())
         check_valid(inst, ls.routes)
         assert best == pytest.approx(brute_force(inst)[0], abs=1e-6), seed
+
+
+def _run(inst: Instance, start, sym: bool | None):
+    ls = LocalSearch(inst, start, neighbours=8)
+    if sym is not None:
+        ls.cfg = (ls.cfg[0], ls.cfg[1], sym)
+    ls.descend()
+    best, trace = ls.perturb(60, seed=3, remove=6, temperature=(0.5, 0.0))
+    return ls.best_routes(), ls.routes, best, trace.tolist()
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(4, 40),
+    m=st.integers(1, 4),
+    seed=st.integers(0, 10_000),
+    slack=st.floats(1.0, 2.0),
+    rounded=st.booleans(),
+    idle=st.booleans(),
+)
+def test_the_descent_bound_skips_no_move_it_would_take(n, m, seed, slack, rounded, idle):
+    # with one symmetric matrix the descent skips the 2-opt(*) moves whose bound (the new edge
+    # minus the edges removed at its ends) cannot win: the search must take the same moves as
+    # with every move priced, on Euclidean and on rounded (TSPLIB nint) costs, with budgets
+    inst = uniform(n, seed, n_robots=min(m, n))
+    if rounded:
+        inst = Instance(cost=np.rint(inst.cost), coords=inst.coords, n_robots=inst.n_robots)
+    start = random_routes(inst, seed)
+    inst = inst.with_fleet(budget=max(inst.route_length(r) for r in start) * slack, allow_idle=idle)
+    assert LocalSearch(inst, start).cfg[2]  # one symmetric matrix: the bound is used
+    assert _run(inst, start, None) == _run(inst, start, False)
+
+
+def test_the_descent_bound_is_off_where_it_would_not_hold():
+    # robots at their own speeds price a moved stretch in its new robot's costs, and an
+    # asymmetric matrix prices a reversed one apart: the bound needs one symmetric matrix
+    inst = uniform(12, 1, n_robots=2)
+    start = random_routes(inst, 1)
+    assert LocalSearch(inst, start).cfg[2]
+    speeds = Instance(cost=inst.cost, coords=inst.coords, n_robots=2, robot_speeds=[1.0, 2.0])
+    assert not LocalSearch(speeds, start).cfg[2]
+    asym = Instance(cost=inst.cost + np.triu(np.ones_like(inst.cost), 1), n_robots=2)
+    assert not LocalSearch(asym, start).cfg[2]
+    makespan = inst.with_objective("makespan")
+    ls = LocalSearch(makespan, start)  # the bound is compiled out for the makespan (tv)
+    ls.descend()
+    check_valid(makespan, ls.routes)
