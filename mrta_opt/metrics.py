@@ -188,7 +188,19 @@ def crossing_pairs(instance: Instance, routes: list[list[int]]) -> list[tuple[in
 
     pairs = [(int(x), int(y)) for x, y in zip(a[proper], b[proper], strict=True)]
     tol = 1e-9 * scale
-    for x, y in zip(a[degenerate], b[degenerate], strict=True):
+    # most touching pairs are two legs at the depot (or at one site): segments that are not
+    # parallel share at most one point, and where both end at the same node that point is it,
+    # a common node end point, so no crossing (the test below, in numpy at once)
+    da, db = a[degenerate], b[degenerate]
+    d = q[da] - p[da], q[db] - p[db]
+    cross = d[0][:, 0] * d[1][:, 1] - d[0][:, 1] * d[1][:, 0]
+    longer = np.maximum(np.maximum(np.hypot(*d[0].T), np.hypot(*d[1].T)), 1.0)
+    common = np.zeros(da.size, dtype=bool)
+    for e1, n1 in ((p[da], p_node[da]), (q[da], q_node[da])):
+        for e2, n2 in ((p[db], p_node[db]), (q[db], q_node[db])):
+            common |= n1 & n2 & np.all(e1 == e2, axis=1)
+    left = ~(common & (np.abs(cross) > tol * longer))
+    for x, y in zip(da[left], db[left], strict=True):
         if _touch_is_crossing(
             p[x], q[x], p_node[x], q_node[x], p[y], q[y], p_node[y], q_node[y], tol
         ):
