@@ -394,9 +394,16 @@ def _circle(n: int) -> np.ndarray:
     return np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
 
 
+_kernel_loaded = False
+
+
 def load_kernel() -> None:
-    """Compile (or load from the disk cache) the kernels, on a tiny tour."""
-    improve_route(_circle(10), [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
+    """Compile (or load from the disk cache) the kernels, on a tiny tour; free once done (a
+    solver's ``prepare`` calls it at every solve)."""
+    global _kernel_loaded
+    if not _kernel_loaded:
+        improve_route(_circle(10), [3, 1, 2, 5, 4, 9, 7, 6, 8], 0, kicks=2)
+        _kernel_loaded = True
 
 
 _merge_loaded = False
