@@ -8,7 +8,9 @@ Protocol
       ``instances/optima.csv``, status ``optimal``; ``--prove`` solves the missing ones with
       ``milp`` first), load balance, crossings. Summary: mean excess, mean crossings, mean load
       balance, median time. ``cluster-ls`` runs with its defaults (no time limit: it stops on
-      its own stall criterion), unless ``--paper-time-limit`` is given.
+      its own stall criterion), unless ``--paper-time-limit`` is given. The last line is issue
+      12's target 2: ``cluster-ls`` optimal on how many, the median and the slowest of the
+      instances' median times against 50 ms, and the median's ratio to ``cluster-2opt``'s.
     * Held-out (``--held-out LO HI``): the same scenario drawn with seeds ``LO..HI``
       (:func:`mrta_opt.generate.paper_instance`, as ``mrta-opt generate --sites 49 --robots 4
       --budget 500 --seed S``), instances none of the defaults was chosen on, measured the same
@@ -46,6 +48,8 @@ from mrta_opt.metrics import excess, gap
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTANCES = ROOT / "instances"
+#: issue 12's target 2: the paper's ten, each at its proven optimum within this many seconds
+TARGET_S = 0.05
 SCALES = {"200x4": (200, 4, 1.0), "1000x8": (1000, 8, 5.0), "10000x20": (10_000, 20, 60.0)}
 
 
@@ -113,16 +117,35 @@ def paper(args, held_out: bool = False) -> None:
             statistics.median(r[0] for r in rows) if rows else None,
             len(rows),
             sum(1 for e in excesses if e <= 1e-7),  # percent: within 1e-9 of the optimum
+            max(r[0] for r in rows) if rows else None,
         )
     print(
         f"\n{'solver':<16}{'mean excess %':>14}{'mean cross':>11}{'mean balance':>13}"
         f"{'median ms':>10}{'solved':>7}{'optimal':>8}"
     )
-    for solver, (e, x, b, t, k, hit) in summary.items():
+    for solver, (e, x, b, t, k, hit, _) in summary.items():
         print(
             f"{solver:<16}{'-' if e is None else f'{e:.3f}':>14}{x:>11.2f}{b:>13.1f}"
             f"{1000 * t:>10.1f}{k:>7}{'-' if e is None else hit:>8}"
         )
+    if not held_out and "cluster-ls" in summary and summary["cluster-ls"][0] is not None:
+        print(target_line(summary))
+
+
+def target_line(summary: dict) -> str:
+    """Issue 12's target 2 on paper-s0..s9: ``cluster-ls`` at the proven optimum on every one
+    within 50 ms (the median and the slowest of the instances' median times against 50 ms; and
+    the median against ``cluster-2opt``'s in the same run, the paper's method, when it ran)."""
+    e, _, _, t, k, hit, slowest = summary["cluster-ls"]
+    line = (
+        f"target 2: cluster-ls optimal on {hit}/{k} (the proven optima); median"
+        f" {1000 * t:.1f} ms, slowest {1000 * slowest:.1f} ms against {1000 * TARGET_S:.0f} ms"
+        f" (ratios {t / TARGET_S:.2f}, {slowest / TARGET_S:.2f})"
+    )
+    base = summary.get("cluster-2opt")
+    if base is not None and base[3]:
+        line += f"; {t / base[3]:.1f}x cluster-2opt's median ({1000 * base[3]:.1f} ms)"
+    return line
 
 
 def scale(args) -> None:

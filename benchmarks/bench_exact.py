@@ -2,8 +2,11 @@
 
 Protocol: fixed seed 0 (for the warm start; default ``auto`` = cluster-ls when registered, else
 cluster-2opt), fixed time limit per solve, one solve per (instance, backend), run one at a
-time. Prints a table: instance, backend, status, value, bound, gap, time. Record the machine
-load (``uptime``) with the figures: the reference machine has 2 shared cores.
+time. Prints a table: instance, backend, status, value, bound, gap, time, and per backend a
+summary of the paper and the uniform cases: how many proved optimal, the median and slowest
+time (a solve that ends at its limit counts it) and their ratios to issue 12's targets for
+200 sites x 4 robots (median 5 s, every seed 20 s). Record the machine load (``uptime``) with
+the figures: the reference machine has 2 shared cores.
 
 Examples
 --------
@@ -11,7 +14,9 @@ python benchmarks/bench_exact.py                       # paper-s0..s9 with scip 
 python benchmarks/bench_exact.py --backend scip --tsplib eil51 berlin52
 python benchmarks/bench_exact.py --write-optima instances/optima.csv --backend scip
 python benchmarks/bench_exact.py --paper --uniform 200 --uniform-seeds 5 --robots 4 \
-    --backend scip --time-limit 120                    # 200 uniform sites, no budget
+    --backend scip --time-limit 150                    # 200 uniform sites, no budget
+python benchmarks/bench_exact.py --paper --uniform 200 --uniform-seeds 5 --robots 4 \
+    --budget 450 --backend scip --time-limit 60        # the same with a budget that binds
 python benchmarks/bench_exact.py --backend scip cbc highs --time-limit 100  # per-backend table
 
 ``instances/optima.csv`` (instance, n_robots, budget, value, bound, status, time_s, backend,
@@ -37,10 +42,44 @@ ROOT = Path(__file__).resolve().parents[1]
 TSPLIB = Path("/work/shared/reference/tsplib")
 
 
-def uniform_instance(n_sites: int, robots: int, seed: int) -> Instance:
+#: issue 12's targets for the uniform cases: median and slowest proof, seconds
+TARGET_MEDIAN_S, TARGET_MAX_S = 5.0, 20.0
+
+
+def uniform_instance(
+    n_sites: int, robots: int, seed: int, budget: float = float("inf")
+) -> Instance:
+    """``n_sites`` uniform in ``[0, 100]^2`` (seed ``seed``), the depot at the origin, every
+    robot used; ``budget`` per robot (the name says it when finite)."""
     xy = np.r_[[[0.0, 0.0]], np.random.default_rng(seed).uniform(0, 100, size=(n_sites, 2))]
     cost = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
-    return Instance(cost=cost, coords=xy, n_robots=robots, name=f"uniform{n_sites}-s{seed}")
+    name = f"uniform{n_sites}-s{seed}" + ("" if np.isinf(budget) else f"-B{budget:g}")
+    return Instance(cost=cost, coords=xy, n_robots=robots, budgets=budget, name=name)
+
+
+def summary(label: str, results: list, targets: bool) -> str:
+    """How many of ``results`` were proved optimal (or infeasible), the median and slowest time
+    (every solve: one that ends at its limit counts its limit) and, with ``targets``, their
+    ratios to the targets."""
+    times = [r.runtime_s for r in results]
+    proved = sum(r.status.value == "optimal" for r in results)
+    infeasible = sum(r.status.value == "infeasible" for r in results)
+    median, slowest = statistics.median(times), max(times)
+    text = f"{label}: proved optimal {proved}/{len(results)}"
+    if infeasible:
+        text += f", infeasible {infeasible}"
+    if targets:
+        text += (
+            f", median {median:.2f} s (target {TARGET_MEDIAN_S:g} s: ratio"
+            f" {median / TARGET_MEDIAN_S:.2f}), max {slowest:.2f} s (target {TARGET_MAX_S:g} s:"
+            f" ratio {slowest / TARGET_MAX_S:.2f})"
+        )
+    else:
+        text += f", median {median:.2f} s, max {slowest:.2f} s"
+    gaps = [r.gap for r in results if r.status.value != "optimal" and r.gap is not None]
+    if gaps:
+        text += f", worst gap left {100 * max(gaps):.2f}%"
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,6 +95,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tsplib", nargs="*", default=[], help="TSPLIB names, one robot")
     ap.add_argument("--uniform", type=int, default=0, help="also N uniform sites, no budget")
     ap.add_argument("--uniform-seeds", type=int, default=3)
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=float("inf"),
+        help="each robot's budget on the uniform instances (default: none)",
+    )
     ap.add_argument("--robots", type=int, default=4)
     ap.add_argument("--time-limit", type=float, default=120.0)
     ap.add_argument("--formulation", default="auto")
@@ -75,13 +120,13 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.tsplib:
         cases.append((name, read(TSPLIB / f"{name}.tsp")))
     for s in range(args.uniform_seeds if args.uniform else 0):
-        inst = uniform_instance(args.uniform, args.robots, s)
+        inst = uniform_instance(args.uniform, args.robots, s, args.budget)
         cases.append((inst.name, inst))
 
     warm = None if args.warm_start == "none" else args.warm_start
     rows = []
     head = (
-        f"{'instance':<16}{'backend':<8}{'status':<12}{'value':>12}{'bound':>12}{'gap':>9}"
+        f"{'instance':<24}{'backend':<8}{'status':<12}{'value':>12}{'bound':>12}{'gap':>9}"
         f"{'time_s':>9}"
     )
     print(head)
@@ -97,24 +142,16 @@ def main(argv: list[str] | None = None) -> int:
             bound = "-" if res.lower_bound is None else f"{res.lower_bound:.4f}"
             gap = "-" if res.gap is None else f"{100 * res.gap:.3f}%"
             print(
-                f"{name:<16}{backend:<8}{res.status.value:<12}{value:>12}{bound:>12}{gap:>9}"
+                f"{name:<24}{backend:<8}{res.status.value:<12}{value:>12}{bound:>12}{gap:>9}"
                 f"{res.runtime_s:>9.2f}",
                 flush=True,
             )
             rows.append((name, inst, backend, res))
     for backend in args.backend:
-        times = [r.runtime_s for n, _, b, r in rows if b == backend and n.startswith("paper")]
-        proved = sum(
-            1
-            for n, _, b, r in rows
-            if b == backend and n.startswith("paper") and r.status.value == "optimal"
-        )
-        if times:
-            median = statistics.median(times)
-            print(
-                f"{backend}: paper proved {proved}/{len(times)}, median {median:.2f}"
-                f" s, max {max(times):.2f} s"
-            )
+        for kind in ("paper", "uniform"):
+            results = [r for n, _, b, r in rows if b == backend and n.startswith(kind)]
+            if results:
+                print(summary(f"{backend}: {kind}", results, targets=kind == "uniform"))
 
     if args.write_optima:
         best: dict[str, tuple] = {}
