@@ -43,6 +43,9 @@ alone read from ``top``/``tv`` in O(1). A move is applied only if its key improv
 current solution's, so a descent never worsens the objective. Moves pass the best key found so
 far as ``(bm, bc)`` (longest, total change) and return it.
 
+The kernels a search calls for long (:func:`perturb_search`, :func:`descend`, the neighbour
+lists) release the GIL (``nogil=True``), so that the CLI's progress thread prints meanwhile.
+
 The small helpers and the moves are inlined into their callers (``inline="always"``): numba
 passes every array as a dozen scalars, and the moves take many. A cold first call compiles a
 combination in some seconds (``cache=True`` stores it on disk).
@@ -710,7 +713,7 @@ def _apply(st, dat, bk, scr, qu, NA, NAs):
 
 
 # fmt: off
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def descend(st, dat, cfg, qu, bk, scr, NA, NAs, tv, max_moves):
     """Apply each queued site's best improving move until the queue is empty; returns the count.
 
@@ -981,7 +984,7 @@ def total_cost(st, rc):
 
 
 # fmt: off
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def perturb_search(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_iter, seed, n_remove, temp_from,
                    temp_to, weight, out, removed, sites, Rb, Lb, bkey, trace):
     """``n_iter`` rounds of ruin-and-recreate + descent, accepted as in simulated annealing
@@ -1053,7 +1056,7 @@ def perturb_search(st, dat, cfg, qu, bk, scr, NA, NAs, tv, n_iter, seed, n_remov
 # fmt: on
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_of(cost, rows, cand, k):
     """``(len(rows), k)``: for each node ``rows[i]``, the positions in ``cand`` of its ``k``
     nearest candidates by ``cost[rows[i], cand[j]]`` (itself excluded), nearest first,
@@ -1084,7 +1087,7 @@ def nearest_of(cost, rows, cand, k):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest(cost, cand, k):
     """``k`` nearest candidates (by ``cost[u, v]``) of every node ``u``, ``-1``-padded."""
     out = nearest_of(cost, np.arange(cost.shape[0]), cand, k)

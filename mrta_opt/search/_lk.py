@@ -41,6 +41,10 @@ Every helper of :func:`lk_descent` is inlined into it (``inline="always"``): num
 and decrements the reference count of each array passed in a call, with atomic operations, and
 with ``_lk_move``, ``_flip`` and ``_reverse`` as calls that was about a third of a kick's time.
 Inlined, a kick on the 993-site route of 1,000 x 8 costs 1.2-1.5x less, with the same tours.
+
+The kernels called from Python (:func:`chained_lk`, the candidate lists, :func:`is_symmetric`)
+release the GIL (``nogil=True``): the CLI's progress thread prints its heartbeat while they run
+(an ascent on a 10,000-site route takes seconds).
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def is_symmetric(C, nodes):
     """Whether ``C`` is symmetric on ``nodes`` (exactly)."""
     n = nodes.shape[0]
@@ -498,7 +502,7 @@ def _walk_kick(t, pos, n, cand, walk):
     return ps[2], r, a
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def chained_lk(
     t, pos, C, nodes, cand, n_kicks, seed, walk, breadth, max_depth, eps, work, alt, cbreadth,
     accept, best,
@@ -776,7 +780,7 @@ def _alpha(C, nodes, pool, k, pi, parent, order, pw, w2):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def alpha_nearest(C, nodes, k, iterations, upper):
     """LKH's candidates: :func:`alpha_lists` under the penalties of :func:`ascent`."""
     D = local_costs(C, nodes)
@@ -882,7 +886,7 @@ def _sparse_one_tree(n, ea, eb, ec, pi, parent, order, pw, deg):
     return total + w1 + w2 - 2.0 * pi.sum(), w2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sparse_alpha_nearest(C, nodes, pool, k, iterations, upper):
     """:func:`alpha_nearest` for long tours, in O(n·w) memory: the ascent on the graph of
     ``pool`` (each node's ``w`` nearest, say) by Kruskal, the alphas of that graph's minimum
