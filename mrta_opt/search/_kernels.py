@@ -406,8 +406,8 @@ def _best_move(u, bm, bc, R, L, ro, po, P, NA, cost, length, rc, budget, nbr, al
     Starts from the key ``(bm, bc)`` a move must beat; writes the best move into ``mv``
     (``mv[0]`` stays as it was if none beats it) and returns its key. For min-sum with ``sym``
     the 2-opt and 2-opt* moves whose lower bound (below) is no better than ``bc`` by ``eps`` are
-    not priced: they could not beat it, so the move found is the same (at a paper-size round of
-    ruin-and-recreate the descent prices about a third fewer moves).
+    not priced: they could not beat it, so the move found is the same (a paper-size round of
+    ruin-and-recreate took 107 us against 156 us, docs/PERFORMANCE.md).
     """
     ru = ro[u]
     pu = po[u]
